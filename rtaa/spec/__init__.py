@@ -1,0 +1,1 @@
+"""The mission language: parse, check, compile `.mission` files."""

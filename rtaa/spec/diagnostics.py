@@ -1,0 +1,144 @@
+"""Diagnostics: what rtaa tells a user about a `.mission` file.
+
+A `Diagnostic` has a stable code (``E-…`` for errors, ``W-…`` for warnings), a
+`Span`, a message and an optional hint. It prints like a compiler's::
+
+    specs/x.mission:12:22: error[E-UNIT]: expected a length, found a bare number
+       12 |     checkpoint A { lane 0; from 300 to 360 m }
+          |                                 ^^^
+       = hint: write '300 m'
+
+`RtaaError` is the one root error; `SpecError` carries every diagnostic of a
+file so one run reports all of them.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from enum import Enum
+
+from rtaa.spec.ast import Span
+
+__all__ = [
+    "CODES",
+    "Diagnostic",
+    "RtaaError",
+    "Severity",
+    "SpecError",
+    "did_you_mean",
+    "render",
+]
+
+CODES: dict[str, str] = {
+    "E-IO": "the file cannot be read (missing, unreadable, binary, not UTF-8, empty, too large)",
+    "E-SYNTAX": "the text does not follow the grammar",
+    "E-LIMIT": "the input exceeds a structural limit (nesting depth)",
+    "E-UNIT": "a quantity has an unknown unit, the wrong dimension, or no unit",
+    "E-UNDEFINED": "a name is used but never defined",
+    "E-DUPLICATE": "a name or setting is defined twice",
+    "E-UNKNOWN": "a setting, variable, block kind or value is not part of the language",
+    "E-MISSING": "a required block or setting is absent",
+    "E-RANGE": "a value lies outside what the road or the language allows",
+    "E-KIND": "a name refers to the wrong kind of thing",
+    "E-CONFLICT": "two parts of the mission contradict each other",
+    "E-INFEASIBLE": "no vehicle can meet an obligation of the mission",
+    "W-VACUOUS": "a rule can never hold, or always holds",
+    "W-BLOCKED": "restricted regions close every lane over a stretch the mission must cross",
+    "W-GOAL-RESTRICTED": "the goal overlaps a restricted region",
+    "W-HORIZON": "the monitor looks ahead less than the time to brake from the speed limit",
+    "W-UNUSED": "a fault schedule names no fault, or a block is empty",
+}
+"""Every diagnostic code rtaa emits, with what it means."""
+
+
+class RtaaError(Exception):
+    """Raised when rtaa cannot do what it was asked; the root of every rtaa error."""
+
+
+class Severity(str, Enum):
+    """How bad a diagnostic is: errors fail `rtaa check`, warnings do not."""
+
+    ERROR = "error"
+    WARNING = "warning"
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One finding about a file: code, where, what, and how to fix it."""
+
+    code: str
+    span: Span
+    message: str
+    hint: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.code not in CODES:
+            raise ValueError(f"unregistered diagnostic code {self.code!r}")
+
+    @property
+    def severity(self) -> Severity:
+        """ERROR for ``E-…`` codes, WARNING for ``W-…``."""
+        return Severity.WARNING if self.code.startswith("W-") else Severity.ERROR
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON object of ``rtaa check --format json``."""
+        return {
+            "code": self.code,
+            "severity": self.severity.value,
+            "file": self.span.file,
+            "line": self.span.line,
+            "column": self.span.column,
+            "end": {"line": self.span.end_line, "column": self.span.end_column},
+            "message": self.message,
+            "hint": self.hint,
+        }
+
+
+class SpecError(RtaaError):
+    """Raised when a `.mission` file has errors; carries every diagnostic found."""
+
+    def __init__(self, diagnostics: Sequence[Diagnostic], source: str | None = None) -> None:
+        self.diagnostics = tuple(diagnostics)
+        self.source = source
+        first = self.diagnostics[0] if self.diagnostics else None
+        super().__init__(f"{first.span}: {first.message}" if first else "invalid specification")
+
+    def __str__(self) -> str:
+        return render(self.diagnostics, self.source)
+
+
+def did_you_mean(word: str, candidates: Iterable[str]) -> str | None:
+    """``did you mean 'x'?`` for the candidate nearest to `word`, or None."""
+    close = difflib.get_close_matches(word, sorted(set(candidates)), n=1, cutoff=0.6)
+    return f"did you mean '{close[0]}'?" if close else None
+
+
+def _caret_block(diag: Diagnostic, lines: Sequence[str]) -> list[str]:
+    span = diag.span
+    if not 1 <= span.line <= len(lines):
+        return []
+    text = lines[span.line - 1].rstrip("\r\n").expandtabs(1)
+    number = str(span.line)
+    pad = " " * len(number)
+    start = max(span.column, 1)
+    end = span.end_column if span.end_line == span.line else len(text) + 1
+    width = max(1, min(end, len(text) + 1) - start)
+    return [
+        f" {number} | {text}",
+        f" {pad} | {' ' * (start - 1)}{'^' * width}",
+    ]
+
+
+def render(diagnostics: Iterable[Diagnostic], source: str | None) -> str:
+    """Diagnostics as a compiler prints them, with the source line and a caret."""
+    lines = source.splitlines() if source is not None else []
+    out: list[str] = []
+    for d in diagnostics:
+        out.append(f"{d.span}: {d.severity.value}[{d.code}]: {d.message}")
+        out.extend(_caret_block(d, lines))
+        if d.hint:
+            out.append(f" = hint: {d.hint}")
+    return "\n".join(out)
+
