@@ -1,0 +1,1 @@
+"""The vehicle model shared by monitor and fallback (numpy, CasADi)."""
