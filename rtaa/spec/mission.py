@@ -32,6 +32,7 @@ __all__ = [
     "RestrictedRegion",
     "Road",
     "RuleSpec",
+    "SimulationSettings",
     "Severity",
     "StartState",
     "Traffic",
@@ -223,6 +224,20 @@ class FallbackSettings:
         _require(self.step > 0, f"fallback step must be positive, found {self.step}")
 
 
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How the world is simulated: highway-env's simulation frequency.
+
+    The decision period (how long a command is held) is `MonitorSettings.step`.
+    """
+
+    frequency: float = 15.0
+    """Simulation frames per second, Hz."""
+
+    def __post_init__(self) -> None:
+        _require(self.frequency > 0, f"simulation frequency must be positive, found {self.frequency}")
+
+
 class FaultKind(str, Enum):
     """The fault taxonomy's three types."""
 
@@ -288,6 +303,7 @@ class Mission:
     platform: PlatformLimits = field(default_factory=PlatformLimits)
     monitor: MonitorSettings = field(default_factory=MonitorSettings)
     fallback: FallbackSettings = field(default_factory=FallbackSettings)
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
     rules: tuple[RuleSpec, ...] = ()
     schedules: tuple[FaultSchedule, ...] = ()
     vehicle: VehicleParams = field(default_factory=VehicleParams)
