@@ -16,9 +16,9 @@ from typing import TypeAlias
 __all__ = [
     "NO_SPAN",
     "Activation",
+    "Always",
     "And",
     "At",
-    "Always",
     "Before",
     "Block",
     "Bool",

@@ -17,7 +17,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 from rtaa.spec.ast import Span
 
@@ -57,7 +57,7 @@ class RtaaError(Exception):
     """Raised when rtaa cannot do what it was asked; the root of every rtaa error."""
 
 
-class Severity(str, Enum):
+class Severity(StrEnum):
     """How bad a diagnostic is: errors fail `rtaa check`, warnings do not."""
 
     ERROR = "error"
@@ -141,4 +141,3 @@ def render(diagnostics: Iterable[Diagnostic], source: str | None) -> str:
         if d.hint:
             out.append(f" = hint: {d.hint}")
     return "\n".join(out)
-

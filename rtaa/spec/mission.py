@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 from rtaa.spec.formula import PatternSpec, StateFormula
 
@@ -23,8 +23,8 @@ __all__ = [
     "Checkpoint",
     "FallbackSettings",
     "FaultKind",
-    "FaultSpec",
     "FaultSchedule",
+    "FaultSpec",
     "Goal",
     "Mission",
     "MonitorSettings",
@@ -32,8 +32,8 @@ __all__ = [
     "RestrictedRegion",
     "Road",
     "RuleSpec",
-    "SimulationSettings",
     "Severity",
+    "SimulationSettings",
     "StartState",
     "Traffic",
     "VehicleParams",
@@ -235,10 +235,12 @@ class SimulationSettings:
     """Simulation frames per second, Hz."""
 
     def __post_init__(self) -> None:
-        _require(self.frequency > 0, f"simulation frequency must be positive, found {self.frequency}")
+        _require(
+            self.frequency > 0, f"simulation frequency must be positive, found {self.frequency}"
+        )
 
 
-class FaultKind(str, Enum):
+class FaultKind(StrEnum):
     """The fault taxonomy's three types."""
 
     CHECKPOINT = "checkpoint"
@@ -246,7 +248,7 @@ class FaultKind(str, Enum):
     INFEASIBILITY = "infeasibility"
 
 
-class Severity(str, Enum):
+class Severity(StrEnum):
     """Fault severity levels."""
 
     MILD = "mild"

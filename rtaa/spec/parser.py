@@ -28,9 +28,44 @@ MAX_FILE_BYTES = 1_000_000
 """Largest `.mission` file rtaa reads."""
 
 KEYWORDS = frozenset(
-    "mission faults for fault description order fallback rule from to active when "
-    "always never eventually within before whenever then at in not and or true false "
-    "road traffic start goal budget platform monitor checkpoint restricted".split()
+    [
+        "mission",
+        "faults",
+        "for",
+        "fault",
+        "description",
+        "order",
+        "fallback",
+        "rule",
+        "from",
+        "to",
+        "active",
+        "when",
+        "always",
+        "never",
+        "eventually",
+        "within",
+        "before",
+        "whenever",
+        "then",
+        "at",
+        "in",
+        "not",
+        "and",
+        "or",
+        "true",
+        "false",
+        "road",
+        "traffic",
+        "start",
+        "goal",
+        "budget",
+        "platform",
+        "monitor",
+        "simulation",
+        "checkpoint",
+        "restricted",
+    ]
 )
 """Words that cannot be used as names."""
 
@@ -265,7 +300,9 @@ def _nesting_error(text: str, file: str) -> Diagnostic | None:
             depth = max(depth - 1, 0)
         elif c in "\n;":
             depth = 0
-        elif c == "n" and words.match(text, offset) and (offset == 0 or not _word(text[offset - 1])):
+        elif (
+            c == "n" and words.match(text, offset) and (offset == 0 or not _word(text[offset - 1]))
+        ):
             depth += 1
         if depth > MAX_NESTING:
             line, col = _line_col(text, offset)
@@ -341,7 +378,7 @@ def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic
         return Diagnostic("E-SYNTAX", span, f"unexpected character {shown}")
 
     assert isinstance(err, UnexpectedToken | UnexpectedEOF)
-    expected = set(err.expected) if isinstance(err, UnexpectedToken) else set(err.expected)
+    expected = set(err.expected)
     token = getattr(err, "token", None)
     at_end = token is None or token.type == "$END"
     if at_end:
@@ -388,7 +425,11 @@ def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic
         hint = did_you_mean(value, _expected_words(parser, expected))
         if hint:
             return Diagnostic("E-SYNTAX", span, f"unknown word '{value}'", hint)
-    if "RBRACE" in expected and token.type in ("SECTION_KIND", "REGION_KIND") and "_SEP" in expected:
+    if (
+        "RBRACE" in expected
+        and token.type in ("SECTION_KIND", "REGION_KIND")
+        and "_SEP" in expected
+    ):
         return Diagnostic("E-SYNTAX", span, "statements must be separated by a new line or ';'")
     if "_SEP" in expected and token.type != "_SEP" and not expected - {"_SEP", "RBRACE"}:
         return Diagnostic(
