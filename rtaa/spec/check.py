@@ -183,11 +183,13 @@ def read_block(
     dimension`` (``gap >= 5 m``).
     """
     out: dict[str, tuple[object, ast.Node]] = {}
+    unknown: list[str] = []
     for stmt in block.statements:
         key, node = _key(stmt)
         spec = fields.get(key)
         if spec is None:
             _unknown(checker, stmt, key, what, fields)
+            unknown.append(key)
             continue
         if key in out:
             first = out[key][1].span
@@ -201,7 +203,8 @@ def read_block(
         value = _convert(checker, stmt, spec, key)
         out[key] = (_bounded(checker, stmt, spec, key, value), node)
     for key, spec in fields.items():
-        if spec.required and key not in out:
+        misspelt = any(did_you_mean(u, [key]) for u in unknown)  # already has a hint
+        if spec.required and key not in out and not misspelt:
             sample = "from 100 m to 200 m" if key == STRETCH else key
             checker.error(
                 "E-MISSING",

@@ -69,6 +69,8 @@ KEYWORDS = frozenset(
 )
 """Words that cannot be used as names."""
 
+_GOAL = frozenset({"goal"})  # `at goal`, `in goal` name the (unnamed) goal region
+
 _TERMINAL_NAMES = {
     "NAME": "a name",
     "NUMBER": "a number",
@@ -121,6 +123,7 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
     def __init__(self, file: str) -> None:
         super().__init__(visit_tokens=False)
         self.file = file
+        self.errors: list[Diagnostic] = []
 
     def _s(self, meta: object) -> ast.Span:
         return _span(self.file, meta)
@@ -128,23 +131,37 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
     def _ident(self, tok: Token) -> ast.Ident:
         return ast.Ident(str(tok), span=_span(self.file, tok))
 
+    def _name(self, tok: Token, allowed: frozenset[str] = frozenset()) -> ast.Ident:
+        """A name the user chose (or refers to): keywords are reserved."""
+        ident = self._ident(tok)
+        if ident.name in KEYWORDS and ident.name not in allowed:
+            self.errors.append(
+                Diagnostic(
+                    "E-SYNTAX",
+                    ident.span,
+                    f"'{ident.name}' is a keyword and cannot be used as a name",
+                    "choose another name",
+                )
+            )
+        return ident
+
     # declarations
     def start(self, meta, children):
         return ast.SpecFile(tuple(children), span=self._s(meta))
 
     def mission(self, meta, children):
         name, *items = children
-        return ast.MissionDecl(self._ident(name), tuple(items), span=self._s(meta))
+        return ast.MissionDecl(self._name(name), tuple(items), span=self._s(meta))
 
     def faults(self, meta, children):
         name, mission, *faults = children
         return ast.FaultSchedule(
-            self._ident(name), self._ident(mission), tuple(faults), span=self._s(meta)
+            self._name(name), self._name(mission), tuple(faults), span=self._s(meta)
         )
 
     def fault(self, meta, children):
         name, kind, body = children
-        return ast.Fault(self._ident(name), kind, body, span=self._s(meta))
+        return ast.Fault(self._name(name), kind, body, span=self._s(meta))
 
     def fault_kind(self, meta, children):
         return self._ident(children[0])
@@ -160,18 +177,18 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
 
     def region(self, meta, children):
         kind, name, body = children
-        return ast.Region(str(kind), self._ident(name), body, span=self._s(meta))
+        return ast.Region(str(kind), self._name(name), body, span=self._s(meta))
 
     def order(self, meta, children):
-        return ast.Order(tuple(self._ident(t) for t in children), span=self._s(meta))
+        return ast.Order(tuple(self._name(t) for t in children), span=self._s(meta))
 
     def fallback(self, meta, children):
         kind, body = children
-        return ast.Fallback(self._ident(kind), body, span=self._s(meta))
+        return ast.Fallback(self._name(kind), body, span=self._s(meta))
 
     def rule(self, meta, children):
         name, pattern = children
-        return ast.Rule(self._ident(name), pattern, span=self._s(meta))
+        return ast.Rule(self._name(name), pattern, span=self._s(meta))
 
     # blocks
     def block(self, meta, children):
@@ -196,7 +213,7 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
         return ast.Text(_unescape(children[0]), span=self._s(meta))
 
     def ident(self, meta, children):
-        return self._ident(children[0])
+        return self._name(children[0])
 
     def range(self, meta, children):
         low, high = children
@@ -239,10 +256,10 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
         return ast.Not(children[0], span=self._s(meta))
 
     def at(self, meta, children):
-        return ast.At(self._ident(children[0]), span=self._s(meta))
+        return ast.At(self._name(children[0], _GOAL), span=self._s(meta))
 
     def in_region(self, meta, children):
-        return ast.In(self._ident(children[0]), span=self._s(meta))
+        return ast.In(self._name(children[0], _GOAL), span=self._s(meta))
 
     def compare(self, meta, children):
         var, op, value = children
@@ -319,9 +336,12 @@ def _word(c: str) -> bool:
     return c.isalnum() or c == "_"
 
 
-def _unclosed_brace(text: str) -> int | None:
+def _unclosed_brace(text: str, upto: int | None = None) -> int | None:
+    """Offset of the innermost '{' still open at offset `upto` (default: the end)."""
     stack: list[int] = []
     for offset, c in _scan_code(text):
+        if upto is not None and offset >= upto:
+            break
         if c == "{":
             stack.append(offset)
         elif c == "}" and stack:
@@ -400,6 +420,16 @@ def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic
 
     assert token is not None
     value = str(token)
+    opened = _unclosed_brace(text, token.start_pos)
+    block_start = token.type == "LBRACE" or (value in ("mission", "faults") and opened is not None)
+    if block_start and opened is not None:
+        line, col = _line_col(text, opened)
+        return Diagnostic(
+            "E-SYNTAX",
+            _point(file, line, col),
+            "this '{' is not closed before the next block",
+            f"add '}}' before line {token.line}",
+        )
     span = _point(file, token.line or 1, token.column or 1, len(value.split("\n")[0]) or 1)
     before = text[: token.start_pos].rstrip(" \t")
     if before.endswith("..") or value == "..":
@@ -431,6 +461,13 @@ def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic
         and "_SEP" in expected
     ):
         return Diagnostic("E-SYNTAX", span, "statements must be separated by a new line or ';'")
+    if "_SEP" in expected and token.type == "NAME":
+        return Diagnostic(
+            "E-SYNTAX",
+            span,
+            f"missing ';' or a new line before '{value}'",
+            "separate statements with a new line or ';'",
+        )
     if "_SEP" in expected and token.type != "_SEP" and not expected - {"_SEP", "RBRACE"}:
         return Diagnostic(
             "E-SYNTAX",
@@ -467,7 +504,11 @@ def parse_text(text: str, file: str = "<string>") -> ast.SpecFile:
     if _tree_depth(tree) > 4 * MAX_NESTING:
         diag = Diagnostic("E-LIMIT", _point(file, 1, 1), "the file is nested too deeply")
         raise SpecError([diag], text)
-    return _ToAst(file).transform(tree)
+    builder = _ToAst(file)
+    result = builder.transform(tree)
+    if builder.errors:
+        raise SpecError(builder.errors, text)
+    return result
 
 
 def read_source(path: str | Path) -> str:
