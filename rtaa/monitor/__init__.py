@@ -1,0 +1,1 @@
+"""Runtime monitors: the successor-safe monitor and the baselines it is compared with."""

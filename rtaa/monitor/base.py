@@ -1,0 +1,114 @@
+"""The one interface every monitor has, its `Decision`, and the registry.
+
+A monitor judges a nominal command u_nom at (x_t, z_t) *before* it executes:
+``decide(inp, u_nom) -> Decision``. Every monitor of the benchmark — the
+successor-safe monitor and each baseline — implements it, so a campaign swaps
+them by name (`make_monitor`), never by an if/elif chain.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from rtaa.model.command import Command
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.spec.mission import Mission
+
+__all__ = [
+    "MONITORS",
+    "Decision",
+    "Monitor",
+    "Violation",
+    "make_monitor",
+    "register_monitor",
+]
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The first predicate a predicted successor violated."""
+
+    predicate: str
+    """What was violated: "gap", "ttc", "road_margin", "checkpoint A missed",
+    "restricted R1", "budget.time", "feasibility goal", "rule NAME", "input", ..."""
+    region: Literal["S_p", "S_m", "input"]
+    """Which admissible set it belongs to ("input": the input itself was bad)."""
+    step: int
+    """k: the successor (1..H) where it was found; 0 for the current state."""
+    margin: float
+    """Signed distance to the limit in the predicate's unit; < 0 means violated."""
+
+    def __str__(self) -> str:
+        return f"{self.predicate} ({self.region}) at k={self.step}, margin {self.margin:+.3g}"
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What a monitor decided about one nominal command, and why."""
+
+    accepted: bool
+    """True iff u_nom is admissible (executed as is)."""
+    command: Command
+    """The command to execute: u_nom when accepted, else the fallback's."""
+    nominal: Command
+    """u_nom, as judged."""
+    violation: Violation | None = None
+    """The first violated predicate (None when accepted)."""
+    successors: np.ndarray | None = None
+    """Predicted ego successors (H, state) under u_nom, when the monitor predicts."""
+    elapsed: float = 0.0
+    """Seconds the decision took (prediction and checks, not the fallback)."""
+
+    @property
+    def reason(self) -> str:
+        """One line for a trace or a terminal."""
+        return "accepted" if self.accepted else f"rejected: {self.violation}"
+
+
+class Monitor(ABC):
+    """A runtime monitor: judge each command before it executes."""
+
+    name: ClassVar[str] = ""
+    """The name it is registered under."""
+
+    def __init__(self, mission: Mission) -> None:
+        self.mission = mission
+
+    @abstractmethod
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        """Accept u_nom, or reject it and give the command to run instead."""
+
+    def reset(self) -> None:  # noqa: B027 - stateless monitors need no reset
+        """Forget everything about the previous episode."""
+
+
+MONITORS: dict[str, type[Monitor]] = {}
+"""Every registered monitor class, by name."""
+
+
+def register_monitor(name: str) -> Callable[[type[Monitor]], type[Monitor]]:
+    """Class decorator: register a monitor under `name`."""
+
+    def register(cls: type[Monitor]) -> type[Monitor]:
+        if name in MONITORS:
+            raise ValueError(f"a monitor named {name!r} is already registered")
+        cls.name = name
+        MONITORS[name] = cls
+        return cls
+
+    return register
+
+
+def make_monitor(name: str, mission: Mission, **options: object) -> Monitor:
+    """A new monitor of the registered kind `name` for `mission`."""
+    try:
+        cls = MONITORS[name]
+    except KeyError:
+        known = ", ".join(sorted(MONITORS)) or "none"
+        raise KeyError(f"no monitor named {name!r}; registered: {known}") from None
+    return cls(mission, **options)  # type: ignore[call-arg]
