@@ -1,0 +1,217 @@
+"""`VehicleModel`: the one CasADi definition the monitor and the fallback predict with.
+
+The world holds a `Command` over a decision period of `frames_per_step`
+simulation frames; at every frame the tracking law computes controls from the
+current state and the bicycle integrates them for `frame_dt` (highway-env's
+``1 / simulation_frequency``). The model state is (x, y, heading, speed, fuel
+used); a command is the vector (target_lane, target_speed).
+
+All `casadi.Function`s are named and built once: `frame`, `bicycle` and `step`
+when the model is constructed, `rollout(H)` and `successors(H, N)` on first
+request, then cached. The configuration is a frozen dataclass, so nothing can
+change after construction. For the hot path see `rtaa.model.predictor`.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import casadi as ca
+
+from rtaa.model.bicycle import (
+    ACCELERATION,
+    FUEL,
+    SPEED,
+    STATE_SIZE,
+    STEERING,
+    BicycleParams,
+    bicycle_step,
+    limit_acceleration,
+)
+from rtaa.model.fuel import FuelModel
+from rtaa.model.tracking import TrackingGains, tracking_controls
+
+__all__ = ["COMMAND_SIZE", "ModelConfig", "VehicleModel", "frames_per_period"]
+
+COMMAND_SIZE = 2
+"""A command vector is (target_lane, target_speed)."""
+
+# Compiling with the system C compiler (CasADi's "shell" importer) makes the
+# successor prediction about 3x faster than CasADi's SX virtual machine; -O1
+# builds in half the time of -O2/-O3 for the same speed (bench/model_eval.py).
+_COMPILER_FLAGS = ["-O1"]
+
+
+def frames_per_period(simulation_frequency: float, decision_period: float) -> int:
+    """Frames per decision period, computed as highway-env's `AbstractEnv._simulate` does.
+
+    highway-env runs ``int(simulation_frequency // policy_frequency)`` frames per
+    action, with policy_frequency = 1 / decision_period.
+    """
+    frames = int(simulation_frequency // (1 / decision_period))
+    if frames < 1:
+        raise ValueError(
+            f"decision period {decision_period} s is shorter than one frame "
+            f"at {simulation_frequency} Hz"
+        )
+    return frames
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Everything the vehicle model depends on, in SI units."""
+
+    frame_dt: float = 1 / 15
+    """Simulation frame, s (highway-env's 1 / simulation_frequency)."""
+    frames_per_step: int = 15
+    """Frames per decision period (see `frames_per_period`)."""
+    lane_width: float = 4.0
+    """Lane width, m; lane i is centred at y = i · lane_width."""
+    bicycle: BicycleParams = field(default_factory=BicycleParams)
+    """Vehicle length and speed limits."""
+    gains: TrackingGains = field(default_factory=TrackingGains)
+    """Time constants of the tracking law."""
+    fuel: FuelModel = field(default_factory=FuelModel)
+    """Fuel model constants."""
+
+    def __post_init__(self) -> None:
+        if not self.frame_dt > 0:
+            raise ValueError(f"frame duration must be positive, found {self.frame_dt} s")
+        if self.frames_per_step < 1:
+            raise ValueError(f"frames per step must be ≥ 1, found {self.frames_per_step}")
+        if not self.lane_width > 0:
+            raise ValueError(f"lane width must be positive, found {self.lane_width} m")
+
+    @classmethod
+    def from_simulation(
+        cls, simulation_frequency: float, decision_period: float, **fields: object
+    ) -> ModelConfig:
+        """Config for a world at `simulation_frequency` Hz deciding every `decision_period` s.
+
+        Other fields (lane_width, bicycle, gains, fuel) pass through.
+        """
+        return cls(
+            frame_dt=1 / simulation_frequency,
+            frames_per_step=frames_per_period(simulation_frequency, decision_period),
+            **fields,  # type: ignore[arg-type]
+        )
+
+    @property
+    def step_duration(self) -> float:
+        """Length of one decision period, s."""
+        return self.frame_dt * self.frames_per_step
+
+
+class VehicleModel:
+    """Named CasADi Functions for the ego's frames, decision steps and successor rollouts."""
+
+    def __init__(self, config: ModelConfig | None = None) -> None:
+        self.config = config or ModelConfig()
+        self.bicycle = self._build_bicycle()
+        """bicycle:(state[5], controls[2]) → (next[5]): one frame under given controls."""
+        self.frame = self._build_frame()
+        """frame:(state[5], command[2]) → (next[5], controls[2]): tracking law + one frame."""
+        self.step = self._build_step()
+        """step:(state[5], command[2]) → (next[5]): one decision period (frames unrolled)."""
+        self._rollouts: dict[int, ca.Function] = {}
+        self._successors: dict[tuple[int, int, bool], ca.Function] = {}
+
+    def _build_bicycle(self) -> ca.Function:
+        cfg = self.config
+        state = ca.SX.sym("state", STATE_SIZE)
+        controls = ca.SX.sym("controls", 2)
+        # The fuel rate sees the acceleration actually applied, after limiting.
+        acceleration = limit_acceleration(state[SPEED], controls[ACCELERATION], cfg.bicycle)
+        pose = bicycle_step(state, acceleration, controls[STEERING], cfg.frame_dt, cfg.bicycle)
+        fuel = state[FUEL] + cfg.fuel.rate(state[SPEED], acceleration) * cfg.frame_dt
+        return ca.Function(
+            "bicycle", [state, controls], [ca.vertcat(pose, fuel)],
+            ["state", "controls"], ["next"],
+        )
+
+    def _build_frame(self) -> ca.Function:
+        cfg = self.config
+        state = ca.SX.sym("state", STATE_SIZE)
+        command = ca.SX.sym("command", COMMAND_SIZE)
+        target_y = command[0] * cfg.lane_width
+        acceleration, steering = tracking_controls(
+            state, target_y, command[1], cfg.gains, cfg.bicycle.length
+        )
+        controls = ca.vertcat(acceleration, steering)
+        return ca.Function(
+            "frame", [state, command], [self.bicycle(state, controls), controls],
+            ["state", "command"], ["next", "controls"],
+        )
+
+    def _build_step(self) -> ca.Function:
+        state = ca.SX.sym("state", STATE_SIZE)
+        command = ca.SX.sym("command", COMMAND_SIZE)
+        # Calling an SX Function on SX symbols inlines it: the step is one flat
+        # expression graph, cheaper to evaluate than a loop node.
+        after = state
+        for _ in range(self.config.frames_per_step):
+            after = self.frame(after, command)[0]
+        return ca.Function("step", [state, command], [after], ["state", "command"], ["next"])
+
+    def rollout(self, horizon: int) -> ca.Function:
+        """rollout_H:(state[5], commands[2×H]) → (successors[5×H]): command k held in period k.
+
+        Column k of `successors` is the state at the end of decision period k+1.
+        """
+        _check_positive("horizon", horizon)
+        if horizon not in self._rollouts:
+            accumulated = self.step.mapaccum(f"rollout_{horizon}", horizon)
+            self._rollouts[horizon] = accumulated
+        return self._rollouts[horizon]
+
+    def successors(self, horizon: int, candidates: int = 1, jit: bool = False) -> ca.Function:
+        """Successors of holding each candidate command for `horizon` periods.
+
+        successors_H_N:(state[5], commands[2×N]) → (successors[5×(H·N)]): columns
+        n·H .. n·H+H-1 are the successors x̂_{t+1..t+H} of candidate n. With
+        `jit`, the function is compiled with the system C compiler (needs `gcc`
+        or `cc` on PATH; takes about a second, once).
+        """
+        _check_positive("horizon", horizon)
+        _check_positive("candidates", candidates)
+        key = (horizon, candidates, jit)
+        if key not in self._successors:
+            held = self._held(horizon, jit)
+            if candidates > 1:
+                # Map over the commands only; the state (input 0) is shared.
+                held = held.map(f"{held.name()}_{candidates}", "serial", candidates, [0], [], {})
+            self._successors[key] = held
+        return self._successors[key]
+
+    def _held(self, horizon: int, jit: bool) -> ca.Function:
+        state = ca.SX.sym("state", STATE_SIZE)
+        command = ca.SX.sym("command", COMMAND_SIZE)
+        columns = []
+        after = state
+        for _ in range(horizon):
+            after = self.step(after, command)
+            columns.append(after)
+        held = ca.Function(
+            f"successors_{horizon}", [state, command], [ca.horzcat(*columns)],
+            ["state", "command"], ["successors"],
+        )
+        return _compile(held) if jit else held
+
+
+def _compile(function: ca.Function) -> ca.Function:
+    # Generate C into a private temporary directory (CasADi's own "jit" option
+    # writes into the working directory), compile and load it; the loaded
+    # library no longer needs the source.
+    with tempfile.TemporaryDirectory(prefix="rtaa_model_") as directory:
+        generator = ca.CodeGenerator(f"{function.name()}.c")
+        generator.add(function)
+        source = generator.generate(directory + os.sep)
+        importer = ca.Importer(source, "shell", {"flags": _COMPILER_FLAGS})
+        return ca.external(function.name(), importer)
+
+
+def _check_positive(name: str, value: int) -> None:
+    if value < 1:
+        raise ValueError(f"{name} must be ≥ 1, found {value}")
