@@ -9,7 +9,9 @@ than `MAX_NESTING` is an ``E-LIMIT`` diagnostic, checked before any recursion.
 
 from __future__ import annotations
 
+import math
 import re
+import sys
 from functools import cache
 from pathlib import Path
 
@@ -221,6 +223,15 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
 
     def scalar(self, meta, children):
         number = float(children[0])
+        if not math.isfinite(number):  # float() reads 1e999 as inf, silently
+            self.errors.append(
+                Diagnostic(
+                    "E-RANGE",
+                    _span(self.file, children[0]),
+                    f"the number {children[0]} is too large",
+                    f"numbers must lie within ±{sys.float_info.max:.3g}",
+                )
+            )
         unit = str(children[1]) if len(children) > 1 else None
         return ast.Quantity(number, unit, span=self._s(meta))
 
@@ -307,20 +318,31 @@ def _scan_code(text: str):
         i += 1
 
 
+_SCOPE_WORDS = re.compile(r"(not|and|or|before|then)(?![A-Za-z0-9_])")
+
+
 def _nesting_error(text: str, file: str) -> Diagnostic | None:
-    depth = 0
-    words = re.compile(r"not(?![A-Za-z0-9_])")
+    # A `not` nests until its operand ends, i.e. until the next `and`, `or`,
+    # `before` or `then` at its parenthesis level (or that level's `)`), so
+    # `not a and not b and ...` stays at depth 1 however long it is.
+    depth, pending = 0, [0]  # pending: the open `not`s of each parenthesis level
     for offset, c in _scan_code(text):
         if c == "(":
             depth += 1
+            pending.append(0)
         elif c == ")":
-            depth = max(depth - 1, 0)
-        elif c in "\n;":
-            depth = 0
-        elif (
-            c == "n" and words.match(text, offset) and (offset == 0 or not _word(text[offset - 1]))
-        ):
-            depth += 1
+            if len(pending) > 1:
+                depth -= 1 + pending.pop()
+        elif c in "\n;{}":
+            depth, pending = 0, [0]
+        elif c in "nabot" and (offset == 0 or not _word(text[offset - 1])):
+            word = _SCOPE_WORDS.match(text, offset)
+            if word and word.group(1) == "not":
+                depth += 1
+                pending[-1] += 1
+            elif word:
+                depth -= pending[-1]
+                pending[-1] = 0
         if depth > MAX_NESTING:
             line, col = _line_col(text, offset)
             return Diagnostic(
