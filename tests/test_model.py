@@ -1,0 +1,273 @@
+"""The vehicle model on its own: CasADi against the numpy reference, the hot path, geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rtaa.model import (
+    BicycleParams,
+    FuelModel,
+    ModelConfig,
+    SuccessorPredictor,
+    TrackingGains,
+    VehicleModel,
+    frames_per_period,
+    gap,
+    road_margin,
+    ttc,
+)
+from rtaa.model.reference import reference_frame, reference_step, reference_successors
+from rtaa.spec.mission import VehicleParams
+
+MODEL = VehicleModel()
+
+states = st.tuples(
+    st.floats(0, 2000),  # x
+    st.floats(-3, 15),  # y: all of a 4-lane road and beyond its edges
+    st.floats(-1.0, 1.0),  # heading
+    st.floats(-2, 45),  # speed: through 0 (not_zero) and past MAX_SPEED (limiting)
+    st.floats(0, 3),  # fuel used
+).map(np.array)
+commands = st.tuples(st.integers(-1, 4), st.floats(0, 45)).map(lambda c: np.array(c, float))
+
+
+def _call(function, *args) -> np.ndarray:
+    return np.array(function(*args)).T
+
+
+# --- CasADi against the numpy reference -------------------------------------
+
+
+@settings(max_examples=80, deadline=None)
+@given(state=states, command=commands)
+def test_casadi_step_agrees_with_numpy_reference_to_1e9(state, command):
+    casadi_next = np.array(MODEL.step(state, command)).ravel()
+    numpy_next = reference_step(state, command, MODEL.config)[0]
+    np.testing.assert_allclose(casadi_next, numpy_next, rtol=0, atol=1e-9)
+
+
+@settings(max_examples=80, deadline=None)
+@given(state=states, command=commands)
+def test_casadi_frame_controls_agree_with_numpy_reference(state, command):
+    after, controls = MODEL.frame(state, command)
+    ref_after, ref_controls = reference_frame(state, command, MODEL.config)
+    np.testing.assert_allclose(np.array(controls).ravel(), ref_controls[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array(after).ravel(), ref_after[0], rtol=0, atol=1e-12)
+
+
+def test_steering_saturates_at_max_steering_when_far_from_target_lane_at_low_speed():
+    _after, controls = MODEL.frame(np.array([0, 0, 0, 2.0, 0]), np.array([3, 2.0]))
+    assert float(controls[1]) == pytest.approx(math.pi / 3)
+
+
+def test_rollout_column_k_is_the_state_after_k_plus_1_steps():
+    state = np.array([10.0, 4.0, 0.0, 25.0, 0.0])
+    plan = np.array([[1, 25], [2, 30], [2, 30], [0, 15]], float)
+    successors = _call(MODEL.rollout(4), state, plan.T)
+    after = state
+    for k, command in enumerate(plan):
+        after = np.array(MODEL.step(after, command)).ravel()
+        np.testing.assert_allclose(successors[k], after, rtol=0, atol=1e-12)
+
+
+def test_speed_above_max_speed_is_pulled_back_towards_max_speed():
+    start = np.array([0.0, 0.0, 0.0, 45.0, 0.0])
+    successors = _call(MODEL.successors(3), start, np.array([0, 50.0]))
+    speeds = successors[:, 3]
+    assert np.all(np.diff(speeds) < 0) and np.all(speeds > 40.0)
+    assert speeds[-1] < 40.0 + 5.0 * math.exp(-2.0)
+
+
+def test_successor_functions_are_built_once_per_horizon_and_candidate_count():
+    assert MODEL.successors(4, 8) is MODEL.successors(4, 8)
+    assert MODEL.rollout(4) is MODEL.rollout(4)
+    assert MODEL.successors(4, 8) is not MODEL.successors(4, 4)
+
+
+def test_rejects_horizon_below_one():
+    with pytest.raises(ValueError, match="horizon must be ≥ 1"):
+        MODEL.successors(0)
+
+
+# --- fuel ---------------------------------------------------------------------
+
+
+def test_fuel_model_defaults_are_the_documented_vehicle_params():
+    params, fuel = VehicleParams(), FuelModel()
+    assert (fuel.idle, fuel.per_metre, fuel.drag, fuel.accel) == (
+        params.fuel_idle, params.fuel_per_metre, params.fuel_drag, params.fuel_accel,
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(speed=st.floats(-5, 45), accel=st.floats(-8, 8))
+def test_fuel_rate_equals_vehicle_params_fuel_rate(speed, accel):
+    assert float(FuelModel().rate(speed, accel)) == pytest.approx(
+        VehicleParams().fuel_rate(speed, accel), rel=1e-12, abs=1e-15
+    )
+
+
+def test_cruising_uses_fuel_at_the_cruise_rate_times_the_time():
+    cruise = np.array([0.0, 4.0, 0.0, 25.0, 0.0])
+    successors = _call(MODEL.successors(4), cruise, np.array([1, 25.0]))
+    expected = VehicleParams().fuel_rate(25.0, 0.0) * np.arange(1, 5) * MODEL.config.step_duration
+    np.testing.assert_allclose(successors[:, 4], expected, rtol=1e-12)
+
+
+def test_braking_costs_no_more_than_idling_plus_rolling():
+    start = np.array([0.0, 4.0, 0.0, 25.0, 0.0])
+    braking = _call(MODEL.successors(1), start, np.array([1, 10.0]))[0, 4]
+    cruising = _call(MODEL.successors(1), start, np.array([1, 25.0]))[0, 4]
+    assert 0 < braking < cruising
+
+
+# --- the hot path -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("jit", [False, True], ids=["vm", "compiled"])
+def test_predictor_matches_reference_for_every_candidate(jit):
+    predictor = SuccessorPredictor(MODEL, horizon=4, candidates=8, jit=jit)
+    state = np.array([100.0, 4.3, 0.02, 24.0, 0.1])
+    candidates = np.array([[lane, speed] for lane in (0, 1, 2, 3) for speed in (15.0, 32.0)])
+    predicted = predictor.predict(state, candidates)
+    expected = reference_successors(np.tile(state, (8, 1)), candidates, 4, MODEL.config)
+    assert predicted.shape == (8, 4, 5)
+    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-9)
+
+
+def test_predictor_overwrites_its_output_on_the_next_call():
+    predictor = SuccessorPredictor(MODEL, horizon=2)
+    first = predictor.predict([0, 0, 0, 20.0, 0], [0, 20.0])
+    kept = first.copy()
+    second = predictor.predict([0, 0, 0, 30.0, 0], [0, 30.0])
+    assert second is first and not np.allclose(kept, second)
+
+
+def test_predictor_rejects_commands_of_the_wrong_count():
+    predictor = SuccessorPredictor(MODEL, horizon=2, candidates=8)
+    with pytest.raises(ValueError):
+        predictor.predict([0, 0, 0, 20.0, 0], np.zeros((3, 2)))
+
+
+# --- configuration ------------------------------------------------------------
+
+
+def test_frames_per_period_follows_highway_env_integer_division():
+    assert frames_per_period(15, 1.0) == 15
+    assert frames_per_period(15, 0.2) == 3
+    assert ModelConfig.from_simulation(15, 0.2).step_duration == pytest.approx(0.2)
+
+
+def test_rejects_decision_period_shorter_than_one_frame():
+    with pytest.raises(ValueError, match="shorter than one frame"):
+        frames_per_period(15, 0.05)
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: ModelConfig(frame_dt=0.0), "frame duration"),
+        (lambda: ModelConfig(frames_per_step=0), "frames per step"),
+        (lambda: ModelConfig(lane_width=-1.0), "lane width"),
+        (lambda: BicycleParams(min_speed=50.0), "speed limits are inverted"),
+        (lambda: TrackingGains(tau_acc=0.0), "tau_acc"),
+        (lambda: FuelModel(drag=-1.0), "drag"),
+    ],
+)
+def test_rejects_invalid_configuration(build, message):
+    with pytest.raises(ValueError, match=message):
+        build()
+
+
+def test_lane_width_moves_the_target_lane_centre():
+    narrow = VehicleModel(ModelConfig(lane_width=3.5))
+    final = _call(narrow.successors(6), np.array([0, 0, 0, 25.0, 0]), np.array([2, 25.0]))[-1]
+    assert final[1] == pytest.approx(7.0, abs=1e-3)
+
+
+# --- platform geometry --------------------------------------------------------
+
+
+def test_gap_is_zero_when_footprints_overlap_and_euclidean_between_corners():
+    assert gap(0.0, 0.0, [4.0], [1.0], 5.0, 2.0) == 0.0
+    assert gap(0.0, 0.0, [8.0], [0.0], 5.0, 2.0) == pytest.approx(3.0)
+    assert gap(0.0, 0.0, [0.0], [4.0], 5.0, 2.0) == pytest.approx(2.0)
+    assert gap(0.0, 0.0, [8.0, 30.0], [6.0, 0.0], 5.0, 2.0) == pytest.approx(5.0)
+
+
+def test_gap_is_infinite_without_other_vehicles():
+    assert gap(0.0, 0.0, [], [], 5.0, 2.0) == math.inf
+
+
+@settings(max_examples=60, deadline=None)
+@given(dx=st.floats(-20, 20), dy=st.floats(-10, 10))
+def test_gap_is_zero_exactly_when_footprints_overlap(dx, dy):
+    overlapping = abs(dx) <= 5.0 and abs(dy) <= 2.0
+    distance = gap(0.0, 0.0, [dx], [dy], 5.0, 2.0)
+    assert (distance == 0.0) == overlapping
+    assert distance <= math.hypot(dx, dy)
+
+
+def test_gap_broadcasts_over_successors_of_candidates():
+    ego_x = np.array([[0.0, 10.0, 20.0], [0.0, 5.0, 10.0]])
+    distances = gap(ego_x, np.zeros((2, 3)), [30.0], [0.0], 5.0, 2.0)
+    np.testing.assert_allclose(distances, [[25.0, 15.0, 5.0], [25.0, 20.0, 15.0]])
+
+
+def test_ttc_to_closing_vehicle_ahead_in_lane_is_headway_over_closing_speed():
+    assert ttc(0.0, 30.0, 1, [25.0], [4.5], [20.0], 5.0, 2.0, 4.0) == pytest.approx(2.0)
+
+
+def test_ttc_is_infinite_when_the_vehicle_ahead_is_not_closing():
+    assert ttc(0.0, 20.0, 1, [25.0], [4.0], [25.0], 5.0, 2.0, 4.0) == math.inf
+
+
+def test_ttc_ignores_vehicles_behind_and_in_other_lanes():
+    others = ([-20.0, 25.0], [4.0, 8.0], [40.0, 0.0])
+    assert ttc(0.0, 30.0, 1, *others, 5.0, 2.0, 4.0) == math.inf
+
+
+def test_ttc_counts_the_target_lane_during_a_lane_change():
+    others = ([25.0], [8.0], [20.0])
+    assert ttc(0.0, 30.0, 1, *others, 5.0, 2.0, 4.0, target_lane=2) == pytest.approx(2.0)
+
+
+def test_ttc_counts_a_vehicle_straddling_into_the_lane_band():
+    # Centre 2.9 m from lane 1's centre: its 2 m wide footprint reaches 1.9 m, inside the band.
+    assert ttc(0.0, 30.0, 1, [25.0], [6.9], [20.0], 5.0, 2.0, 4.0) == pytest.approx(2.0)
+    assert ttc(0.0, 30.0, 1, [25.0], [7.1], [20.0], 5.0, 2.0, 4.0) == math.inf
+
+
+def test_ttc_looks_at_the_nearest_vehicle_ahead_only():
+    others = ([25.0, 15.0], [4.0, 4.0], [0.0, 30.0])
+    assert ttc(0.0, 30.0, 1, *others, 5.0, 2.0, 4.0) == math.inf
+
+
+def test_ttc_is_zero_when_closing_footprints_already_touch():
+    assert ttc(0.0, 30.0, 1, [4.0], [4.0], [20.0], 5.0, 2.0, 4.0) == 0.0
+
+
+def test_ttc_broadcasts_over_successors():
+    ego_x, ego_speed = np.array([0.0, 5.0]), np.array([30.0, 30.0])
+    values = ttc(ego_x, ego_speed, 1, [25.0], [4.0], [20.0], 5.0, 2.0, 4.0)
+    np.testing.assert_allclose(values, [2.0, 1.5])
+
+
+def test_ttc_is_infinite_without_other_vehicles():
+    assert ttc(0.0, 30.0, 1, [], [], [], 5.0, 2.0, 4.0) == math.inf
+
+
+def test_road_margin_is_distance_from_footprint_side_to_nearer_edge():
+    assert road_margin(0.0, 2.0, 4.0, 4) == pytest.approx(1.0)
+    assert road_margin(5.0, 2.0, 4.0, 4) == pytest.approx(6.0)
+    assert road_margin(12.0, 2.0, 4.0, 4) == pytest.approx(1.0)
+
+
+def test_road_margin_is_negative_when_the_footprint_leaves_the_road():
+    assert road_margin(-2.5, 2.0, 4.0, 4) == pytest.approx(-1.5)
+    np.testing.assert_allclose(road_margin(np.array([14.0, 6.0]), 2.0, 4.0, 4), [-1.0, 7.0])
