@@ -477,6 +477,9 @@ def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic
         hint = did_you_mean(value, _expected_words(parser, expected))
         if hint:
             return Diagnostic("E-SYNTAX", span, f"unknown word '{value}'", hint)
+    misspelt = _misspelt_before(text, before, expected, file)
+    if misspelt is not None:
+        return misspelt
     if (
         "RBRACE" in expected
         and token.type in ("SECTION_KIND", "REGION_KIND")
@@ -503,6 +506,20 @@ def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic
         span,
         f"unexpected '{shown}'; expected {_describe_expected(parser, expected)}",
     )
+
+
+def _misspelt_before(text: str, before: str, expected: set[str], file: str) -> Diagnostic | None:
+    # `always` misspelt as `allways` lexes as the name a comparison starts
+    # with, so the parser only stumbles on the word after it: name the word.
+    previous = re.search(r"([A-Za-z_][A-Za-z0-9_]*)$", before)
+    if previous is None or not expected <= {"IN", "CMP"} or previous.group(1) in KEYWORDS:
+        return None
+    hint = did_you_mean(previous.group(1), KEYWORDS)
+    if hint is None:
+        return None
+    line, col = _line_col(text, previous.start(1))
+    where = _point(file, line, col, len(previous.group(1)))
+    return Diagnostic("E-SYNTAX", where, f"unknown word '{previous.group(1)}'", hint)
 
 
 def _tree_depth(tree: Tree) -> int:
