@@ -157,15 +157,17 @@ def test_predictor_rejects_commands_of_the_wrong_count():
 # --- configuration ------------------------------------------------------------
 
 
-def test_frames_per_period_follows_highway_env_integer_division():
+def test_frames_per_period_is_frequency_times_period():
     assert frames_per_period(15, 1.0) == 15
     assert frames_per_period(15, 0.2) == 3
+    assert frames_per_period(10, 0.3) == 3  # 10 // (1 / 0.3) would give 2
     assert ModelConfig.from_simulation(15, 0.2).step_duration == pytest.approx(0.2)
 
 
-def test_rejects_decision_period_shorter_than_one_frame():
-    with pytest.raises(ValueError, match="shorter than one frame"):
-        frames_per_period(15, 0.05)
+@pytest.mark.parametrize("period", [0.05, 0.25])
+def test_rejects_decision_period_that_is_not_a_whole_number_of_frames(period):
+    with pytest.raises(ValueError, match="not a whole number"):
+        frames_per_period(15, period)
 
 
 @pytest.mark.parametrize(

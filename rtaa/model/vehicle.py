@@ -45,15 +45,17 @@ _COMPILER_FLAGS = ["-O1"]
 
 
 def frames_per_period(simulation_frequency: float, decision_period: float) -> int:
-    """Frames per decision period, computed as highway-env's `AbstractEnv._simulate` does.
+    """Frames per decision period: frequency × period, which must be a whole number ≥ 1.
 
-    highway-env runs ``int(simulation_frequency // policy_frequency)`` frames per
-    action, with policy_frequency = 1 / decision_period.
+    The same rule as the world's (`rtaa.sim.world.frames_per_decision`): a
+    period that is not a whole number of frames would be held for a duration
+    that drifts from the one predicted.
     """
-    frames = int(simulation_frequency // (1 / decision_period))
-    if frames < 1:
+    exact = simulation_frequency * decision_period
+    frames = round(exact)
+    if frames < 1 or abs(frames - exact) > 1e-6:
         raise ValueError(
-            f"decision period {decision_period} s is shorter than one frame "
+            f"decision period {decision_period} s is not a whole number (≥ 1) of frames "
             f"at {simulation_frequency} Hz"
         )
     return frames
