@@ -14,6 +14,7 @@ import pytest
 from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.controller import ControlledVehicle
+from highway_env.vehicle.kinematics import Vehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -132,6 +133,24 @@ def test_prediction_matches_controlled_vehicle_from_random_states(lane, speed, h
         observed.append(_state(ego))
     predicted = np.array(VehicleModel().rollout(3)(start, _plan(commands))).T[:, :4]
     np.testing.assert_allclose(predicted, observed, rtol=0, atol=TOLERANCE)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    speed=st.floats(-45, 45),
+    heading=st.floats(-3.0, 3.0),
+    controls=st.lists(st.tuples(st.floats(-8, 8), st.floats(-1.0, 1.0)), min_size=5, max_size=5),
+)
+def test_bicycle_frame_matches_vehicle_step_under_given_controls(speed, heading, controls):
+    road = _straight_road(4, 4.0)
+    vehicle = Vehicle(road, np.array([30.0, 2.0]), heading, speed)
+    model = VehicleModel()
+    state = np.array([30.0, 2.0, heading, speed, 0.0])
+    for acceleration, steering in controls:
+        vehicle.act({"acceleration": acceleration, "steering": steering})
+        vehicle.step(FRAME)
+        state = np.array(model.bicycle(state, [acceleration, steering])).ravel()
+        np.testing.assert_allclose(state[:4], _state(vehicle), rtol=0, atol=TOLERANCE)
 
 
 def _lane_change(speed: float) -> tuple[int, int, int, int]:
