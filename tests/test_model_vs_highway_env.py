@@ -180,12 +180,7 @@ def test_model_predicts_the_lane_change_frame_by_frame(speed):
     assert 0 < env_index < env_done
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: the lane index changes after 7-8 frames (0.47-0.53 s) at 20-30 m/s, "
-    "sooner than VehicleParams.lane_change_time = 1.0 s; the documented bound must be revised",
-)
-@pytest.mark.parametrize("speed", [20.0, 25.0, 30.0])
+@pytest.mark.parametrize("speed", [7.0, 20.0, 25.0, 30.0])
 def test_lane_index_changes_no_sooner_than_documented_lane_change_time(speed):
     env_index, _done, _model_index, _model_done = _lane_change(speed)
     assert env_index * FRAME >= VehicleParams().lane_change_time

@@ -57,8 +57,10 @@ class VehicleParams:
     """Vehicle length, m (highway-env `Vehicle.LENGTH`)."""
     width: float = 2.0
     """Vehicle width, m (highway-env `Vehicle.WIDTH`)."""
-    lane_change_time: float = 1.0
-    """Lower bound on the time for the lane index to change by one, s."""
+    lane_change_time: float = 0.4
+    """Lower bound on the time for the lane index to change by one, s: measured
+    under highway-env's lane controller, one lane per command, 0.400 s at best
+    over 5–40 m/s (tests/test_model_vs_highway_env.py)."""
     max_braking: float = 7.0
     """Largest braking deceleration the vehicle can achieve, m/s²."""
     fuel_idle: float = 2.5e-4
