@@ -1,0 +1,122 @@
+"""The one interface every fallback has, its `FallbackResult`, and the registry.
+
+A fallback is the controller that runs when a monitor rejects the nominal
+command u_nom: ``solve(inp) -> FallbackResult``. It always returns — a
+fallback that cannot compute its law (non-finite input, solver failure,
+missed deadline) returns its emergency command and says so in `status`.
+
+A command-level fallback (the paper's conservative law) fills `command`; an
+optimal-control fallback also fills `controls` with the low-level control
+sequence it planned, and `command` with the high-level command that
+summarises it, so a world that only executes commands can still run it.
+Fallbacks are registered by name (`register_fallback`) and built by name
+(`make_fallback`), as `Mission.fallback.kind` asks.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from rtaa.model.command import Command
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.spec.mission import Mission
+
+__all__ = [
+    "FALLBACKS",
+    "Fallback",
+    "FallbackResult",
+    "input_is_finite",
+    "make_fallback",
+    "physical_state_is_finite",
+    "register_fallback",
+]
+
+
+@dataclass(frozen=True)
+class FallbackResult:
+    """What a fallback decided to do at one decision instant."""
+
+    command: Command
+    """The high-level command to execute (always finite, its lane on the road)."""
+    status: Literal["ok", "emergency"] = "ok"
+    """"emergency": the law could not be computed and the emergency command was returned."""
+    controls: np.ndarray | None = None
+    """Planned low-level controls (N, 2) = (acceleration, steering) per step, for
+    fallbacks that plan them; None for command-level fallbacks."""
+    diagnostics: Mapping[str, float] = field(default_factory=dict)
+    """Named quantities that explain the result (e.g. the leader's gap), SI units."""
+    elapsed: float = 0.0
+    """Seconds the fallback took."""
+
+
+class Fallback(ABC):
+    """A fallback controller: what to run instead of a rejected command."""
+
+    name: ClassVar[str] = ""
+    """The name it is registered under."""
+
+    def __init__(self, mission: Mission) -> None:
+        self.mission = mission
+
+    @abstractmethod
+    def solve(self, inp: MonitorInput) -> FallbackResult:
+        """The fallback's action at `inp`; never raises on bad input (emergency instead)."""
+
+    def command(self, inp: MonitorInput) -> Command:
+        """The command of `solve(inp)` (convenience for command-level callers)."""
+        return self.solve(inp).command
+
+    def reset(self) -> None:  # noqa: B027 - stateless fallbacks need no reset
+        """Forget everything about the previous episode."""
+
+
+FALLBACKS: dict[str, type[Fallback]] = {}
+"""Every registered fallback class, by name."""
+
+
+def register_fallback(name: str) -> Callable[[type[Fallback]], type[Fallback]]:
+    """Class decorator: register a fallback under `name`."""
+
+    def register(cls: type[Fallback]) -> type[Fallback]:
+        if name in FALLBACKS:
+            raise ValueError(f"a fallback named {name!r} is already registered")
+        cls.name = name
+        FALLBACKS[name] = cls
+        return cls
+
+    return register
+
+
+def make_fallback(name: str, mission: Mission, **options: object) -> Fallback:
+    """A new fallback of the registered kind `name` for `mission`."""
+    try:
+        cls = FALLBACKS[name]
+    except KeyError:
+        known = ", ".join(sorted(FALLBACKS)) or "none"
+        raise KeyError(f"no fallback named {name!r}; registered: {known}") from None
+    return cls(mission, **options)
+
+
+def physical_state_is_finite(inp: MonitorInput) -> bool:
+    """True when the ego's state, its held command and every other vehicle are finite numbers."""
+    ego = (inp.x, inp.y, inp.heading, inp.speed, inp.target_speed)
+    if not all(math.isfinite(value) for value in ego):
+        return False
+    others = inp.others
+    arrays = (others.x, others.y, others.vx, others.speed, others.heading)
+    return all(bool(np.all(np.isfinite(values))) for values in arrays)
+
+
+def input_is_finite(inp: MonitorInput) -> bool:
+    """True when the physical state and the mission progress (time, fuel) are finite.
+
+    The fail-safe rule of every monitor: any non-finite number is a reason to
+    reject, whether or not the monitor reads that field.
+    """
+    return math.isfinite(inp.time) and math.isfinite(inp.fuel) and physical_state_is_finite(inp)
