@@ -1,0 +1,527 @@
+"""Static mission feasibility: a physical lower bound on what the rest of a mission needs.
+
+S_m holds at a state when no obligation is already violated and a lower bound
+on the time and fuel needed to visit the remaining checkpoints (in order, with
+the lane changes they need) and reach the goal fits in the deadlines and the
+budget. This module computes that bound for a mission and a `Progress`: once,
+from the start state, for `rtaa check` (`analyse`), and at run time on every
+predicted successor (`FeasibilityBound`, precomputed once per mission).
+
+The bound is sound for every vehicle that obeys two physical limits, and never
+over-estimates for one (docs/physics.md gives the argument term by term):
+
+- its speed never exceeds v_max = max(speed limit, current speed), so it
+  covers a longitudinal distance d in no less than d / v_max;
+- its lateral speed never exceeds lane_width / lane_change_time (a lane change,
+  centre to centre, takes at least `VehicleParams.lane_change_time`).
+
+Its lane index is the lane whose centre is closest (as in highway-env), so the
+index changes halfway between two centres; the bound tracks the interval of
+lateral positions the vehicle can have reached instead of counting lane changes.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+from rtaa.spec.lint import Finding, lint
+from rtaa.spec.mission import Mission, Road
+
+__all__ = [
+    "MAX_ENUMERATED",
+    "MAX_ORDERS",
+    "FeasibilityBound",
+    "Finding",
+    "Obligation",
+    "Progress",
+    "analyse",
+    "is_feasible",
+    "lower_bound",
+]
+
+MAX_ENUMERATED = 6
+"""Most remaining checkpoints whose visiting orders are all tried (6! = 720)."""
+
+MAX_ORDERS = 120
+"""Most visiting orders kept per evaluation; beyond, unordered checkpoints are
+bounded one by one (looser, still sound) to keep an evaluation cheap."""
+
+_INF = math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class Progress:
+    """Where a vehicle is in its mission: its state and what is left to do."""
+
+    position: float
+    """Longitudinal position of the vehicle's centre, m."""
+    lane: int
+    """Lane index (the lane whose centre is closest)."""
+    speed: float
+    """m/s."""
+    time: float
+    """Mission time elapsed since the start, s."""
+    fuel: float
+    """Fuel used since the start, L."""
+    remaining: tuple[str, ...]
+    """Checkpoints still to visit, in any order."""
+    y: float | None = None
+    """Lateral position of the vehicle's centre, m (lane i is centred at i × lane
+    width); None: anywhere in `lane`, which makes the bound looser, never wrong."""
+
+    @classmethod
+    def at_start(cls, mission: Mission) -> Progress:
+        """The mission's start state: time 0, no fuel used, every checkpoint to visit,
+        on the centre line of the start lane (where the world places the vehicle)."""
+        start = mission.start
+        return cls(
+            position=start.position,
+            lane=start.lane,
+            speed=start.speed,
+            time=0.0,
+            fuel=0.0,
+            remaining=tuple(c.name for c in mission.checkpoints),
+            y=mission.road.lane_center(start.lane),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Obligation:
+    """One thing the rest of the mission needs, against what is available.
+
+    `needed` is a lower bound, in absolute terms: the earliest mission time (s)
+    or the least total fuel used (L). An obligation that cannot be met at all
+    (a checkpoint already passed, an order already broken) has ``needed = inf``
+    and says why in `reason`.
+    """
+
+    subject: str
+    """"checkpoint NAME" (its deadline), "budget.time", "budget.fuel", "goal", "order",
+    or "state" (a state that is not finite)."""
+    needed: float
+    available: float
+    unit: str
+    """"s" or "L"."""
+    reason: str = ""
+    """Why the obligation cannot be met at all; "" when `needed` is finite."""
+
+    @property
+    def margin(self) -> float:
+        """available − needed; −inf when the obligation cannot be met at all."""
+        return -_INF if self.needed == _INF else self.available - self.needed
+
+    @property
+    def message(self) -> str:
+        """What a user reads: which obligation, needed against available."""
+        if self.reason:
+            return self.reason
+        if self.unit == "L":
+            return (
+                f"goal needs ≥ {_floor(self.needed, 3):.3f} L of fuel, "
+                f"budget is {self.available:.3f} L"
+            )
+        what = "deadline is" if self.subject.startswith("checkpoint") else "time budget is"
+        name = self.subject if self.subject.startswith("checkpoint") else "goal"
+        return f"{name} needs ≥ {_floor(self.needed, 1):.1f} s, {what} {self.available:g} s"
+
+
+def _floor(value: float, decimals: int) -> float:
+    # A lower bound printed rounded up would claim more than was shown; the tiny
+    # slack keeps 34.2 from printing as 34.1 after binary rounding.
+    scale = 10.0**decimals
+    return math.floor(value * scale + 1e-9) / scale
+
+
+@dataclass(frozen=True, slots=True)
+class _Stop:
+    """A checkpoint as the bound needs it."""
+
+    name: str
+    index: int
+    start: float
+    end: float
+    reach: float
+    """Last position at which a visit still lets the mission succeed, m."""
+    band_low: float
+    band_high: float
+    """Lateral positions counted as its lane, m (outer lanes extend off the road)."""
+    deadline: float
+
+
+@dataclass(frozen=True, slots=True)
+class _Plan:
+    """What depends only on which checkpoints remain: the visiting orders to try."""
+
+    stops: tuple[_Stop, ...]
+    sequences: tuple[tuple[_Stop, ...], ...]
+    loose: tuple[_Stop, ...] = ()
+    """Checkpoints bounded one by one (too many orders to try them all)."""
+    failure: Obligation | None = None
+
+
+def _impossible(subject: str, reason: str) -> Obligation:
+    return Obligation(subject, _INF, 0.0, "s", reason)
+
+
+def _band(road: Road, low_lane: int, high_lane: int) -> tuple[float, float]:
+    """Lateral positions whose closest lane lies in [low_lane, high_lane], m.
+
+    Bands are closed (a point halfway between two centres counts for both) and
+    the outer lanes extend off the road: both only make the bound looser."""
+    w = road.lane_width
+    low = -_INF if low_lane <= 0 else (low_lane - 0.5) * w
+    high = _INF if high_lane >= road.lanes - 1 else (high_lane + 0.5) * w
+    return low, high
+
+
+def _gap(low: float, high: float, band_low: float, band_high: float) -> float:
+    """Lateral distance from [low, high] to [band_low, band_high], m."""
+    if high < band_low:
+        return band_low - high
+    if low > band_high:
+        return low - band_high
+    return 0.0
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _span(start: float, end: float) -> str:
+    return f"{start:g}–{end:g} m" if end < _INF else f"from {start:g} m"
+
+
+def _respects(seq: tuple[_Stop, ...], ordered: tuple[_Stop, ...]) -> bool:
+    return tuple(s for s in seq if s in ordered) == ordered
+
+
+def _fits(seq: tuple[_Stop, ...]) -> bool:
+    """Whether positions allow this order at all (from any start position)."""
+    furthest = -_INF
+    for stop in seq:
+        furthest = max(furthest, stop.start)
+        if furthest > stop.reach:
+            return False
+    return True
+
+
+class FeasibilityBound:
+    """The lower bound of one mission, precomputed so that one evaluation is a
+    few dozen float operations per visiting order; build it with `from_mission`."""
+
+    __slots__ = (
+        "_budget_fuel",
+        "_budget_time",
+        "_fuel",
+        "_goal",
+        "_goal_band",
+        "_lane_bands",
+        "_lateral",
+        "_limit",
+        "_max_enumerated",
+        "_order",
+        "_plans",
+        "_stops",
+        "mission",
+    )
+
+    def __init__(self, mission: Mission, max_enumerated: int = MAX_ENUMERATED) -> None:
+        road, goal, vehicle = mission.road, mission.goal, mission.vehicle
+        self.mission = mission
+        self._max_enumerated = max_enumerated
+        self._limit = road.speed_limit
+        # Seconds per metre of lateral travel: a lane width takes ≥ lane_change_time.
+        self._lateral = max(vehicle.lane_change_time, 0.0) / road.lane_width
+        self._lane_bands = {i: _band(road, i, i) for i in range(road.lanes)}
+        self._goal = goal
+        self._goal_band = _band(road, *goal.lanes) if goal.lanes else (-_INF, _INF)
+        # Without goal lanes the goal is reached on crossing goal.start, which ends
+        # the mission; with them the vehicle may pass goal.start on another lane,
+        # but past goal.end the goal can never be reached.
+        last = goal.start if goal.lanes is None else goal.end
+        self._stops = {
+            c.name: _Stop(
+                c.name,
+                i,
+                c.start,
+                c.end,
+                min(c.end, last),
+                *_band(road, c.lane, c.lane),
+                _INF if c.deadline is None else c.deadline,
+            )
+            for i, c in enumerate(mission.checkpoints)
+        }
+        self._order = mission.order
+        self._budget_time = _INF if mission.budget.time is None else mission.budget.time
+        self._budget_fuel = _INF if mission.budget.fuel is None else mission.budget.fuel
+        self._fuel = (vehicle.fuel_idle, vehicle.fuel_per_metre, vehicle.fuel_drag)
+        self._plans: dict[tuple[str, ...], _Plan] = {}
+
+    @classmethod
+    def from_mission(
+        cls, mission: Mission, max_enumerated: int = MAX_ENUMERATED
+    ) -> FeasibilityBound:
+        """The bound of `mission`, ready to evaluate on many `Progress` values; with
+        more than `max_enumerated` checkpoints left, unordered ones are bounded one
+        by one instead of trying every visiting order."""
+        return cls(mission, max_enumerated)
+
+    # --- visiting orders: they depend only on `remaining`, so they are cached --
+
+    def _plan(self, remaining: tuple[str, ...]) -> _Plan:
+        plan = self._plans.get(remaining)
+        if plan is None:
+            plan = self._plans[remaining] = self._make_plan(remaining)
+        return plan
+
+    def _make_plan(self, remaining: tuple[str, ...]) -> _Plan:
+        unknown = sorted(set(remaining) - self._stops.keys())
+        if unknown:
+            raise ValueError(f"progress names unknown checkpoints {unknown}")
+        left = set(remaining)
+        stops = tuple(s for s in self._stops.values() if s.name in left)
+        failure = self._static_failure(stops)
+        if failure is not None:
+            return _Plan(stops, (), failure=failure)
+        ordered = tuple(self._stops[n] for n in self._order if n in left)
+        unordered = tuple(s for s in stops if s not in ordered)
+        sequences: tuple[tuple[_Stop, ...], ...] = ()
+        if len(stops) <= self._max_enumerated:
+            sequences = tuple(
+                seq
+                for seq in itertools.permutations(stops)
+                if _respects(seq, ordered) and _fits(seq)
+            )
+            if not sequences:
+                names = ", ".join(s.name for s in stops)
+                why = f"no order of visiting checkpoints {names} fits their ranges"
+                return _Plan(stops, (), failure=_impossible("order", why))
+        if not sequences or len(sequences) > MAX_ORDERS:
+            return _Plan(stops, (ordered,), loose=unordered)
+        return _Plan(stops, sequences)
+
+    def _static_failure(self, stops: tuple[_Stop, ...]) -> Obligation | None:
+        """An obligation broken whatever the vehicle's state, or None."""
+        left = {s.name for s in stops}
+        pending = [n for n in self._order if n in left]
+        visited = [n for n in self._order if n not in left]
+        # The remaining ordered checkpoints must be a suffix of the order.
+        if pending and visited and self._order.index(visited[-1]) > self._order.index(pending[0]):
+            return _impossible("order", f"checkpoint {visited[-1]} was visited before "
+                               f"{pending[0]}, which the order puts first")
+        goal = self._goal
+        for stop in stops:
+            if stop.start > stop.reach:
+                where, edge = ("start", goal.start) if goal.lanes is None else ("end", goal.end)
+                return _impossible(f"checkpoint {stop.name}", f"checkpoint {stop.name} "
+                                   f"({_span(stop.start, stop.end)}) lies beyond the goal's "
+                                   f"{where} ({edge:g} m): the mission ends at the goal")
+        # Position never decreases, so an ordered checkpoint is visited at or past
+        # the start of every checkpoint the order puts before it.
+        furthest: _Stop | None = None
+        for name in pending:
+            stop = self._stops[name]
+            if furthest is not None and stop.reach < furthest.start:
+                return _impossible("order", f"checkpoint {stop.name} "
+                                   f"({_span(stop.start, stop.end)}) lies behind checkpoint "
+                                   f"{furthest.name} (from {furthest.start:g} m), which the "
+                                   "order visits first")
+            if furthest is None or stop.start > furthest.start:
+                furthest = stop
+        if goal.start > goal.end:
+            return _impossible("goal", f"goal range {goal.start:g}–{goal.end:g} m is empty")
+        return None
+
+    # --- the bound ------------------------------------------------------------
+
+    def _earliest(self, p: Progress) -> tuple[list[float], float, float] | Obligation:
+        """Per checkpoint index the earliest visit time, the earliest goal time and
+        the least distance still to drive; or the obligation that can no longer be met.
+
+        For each visiting order, visit k happens no earlier than
+          - t0 + (p_k − x) / v_max, with p_k = max(x, start_1..start_k) (the vehicle
+            must have reached p_k and position never decreases), and
+          - visit k−1 plus the time to move laterally from where the vehicle can be
+            then into checkpoint k's lane at lateral speed ≤ lane_width / lane_change_time.
+        The earliest over all orders the positions allow bounds every real drive.
+        """
+        plan = self._plan(p.remaining)
+        if plan.failure is not None:
+            return plan.failure
+        x, t0 = p.position, p.time
+        # Fail safe: a state that is not a number is never judged feasible.
+        if not _finite(x, t0, p.speed, p.fuel, 0.0 if p.y is None else p.y):
+            return _impossible("state", f"the state is not finite: {p}")
+        inv_v = 1.0 / max(self._limit, p.speed)
+        k = self._lateral
+        low0, high0 = self._lane_bands.get(p.lane, (-_INF, _INF)) if p.y is None else (p.y, p.y)
+        goal = self._goal
+        far = max(x, goal.start)
+        for stop in plan.stops:
+            if x > stop.reach:
+                return self._passed(stop, x)
+            far = max(far, stop.start)
+        if far > goal.end:
+            return _impossible("goal", f"goal ({_span(goal.start, goal.end)}) is already "
+                               f"passed at {x:.1f} m")
+        earliest = [_INF] * len(self._stops)
+        best_goal = _INF
+        g_low, g_high = self._goal_band
+        for seq in plan.sequences:
+            pos, now, low, high = x, t0, low0, high0
+            times = []
+            for stop in seq:
+                if stop.start > pos:
+                    pos = stop.start
+                if pos > stop.reach:
+                    break
+                gap = _gap(low, high, stop.band_low, stop.band_high)
+                t = max(t0 + (pos - x) * inv_v, now + gap * k)
+                # Where the vehicle can be at t, inside the checkpoint's lane.
+                if k == 0.0:
+                    low, high = stop.band_low, stop.band_high
+                else:
+                    r = max((t - now) / k, gap)
+                    edge = stop.band_low if high < stop.band_low else stop.band_high
+                    low, high = max(low - r, stop.band_low), min(high + r, stop.band_high)
+                    if low > high:  # binary rounding at a band edge
+                        low = high = edge
+                now = t
+                times.append(t)
+            else:
+                t_goal = max(t0 + (far - x) * inv_v, now + _gap(low, high, g_low, g_high) * k)
+                best_goal = min(best_goal, t_goal)
+                for stop, t in zip(seq, times, strict=True):
+                    if t < earliest[stop.index]:
+                        earliest[stop.index] = t
+        for stop in plan.loose:
+            gap = _gap(low0, high0, stop.band_low, stop.band_high)
+            t = max(t0 + (max(x, stop.start) - x) * inv_v, t0 + gap * k)
+            earliest[stop.index] = t
+            best_goal = max(best_goal, t)
+        if best_goal == _INF:
+            names = ", ".join(s.name for s in plan.stops)
+            return _impossible("order", f"no order of visiting checkpoints {names} fits "
+                               f"their ranges from {x:.1f} m")
+        return earliest, best_goal, far - x
+
+    def _passed(self, stop: _Stop, x: float) -> Obligation:
+        if x > stop.end:
+            why = f"is already passed at {x:.1f} m without a visit"
+        else:
+            why = f"can no longer be visited before the goal: the vehicle is at {x:.1f} m"
+        return _impossible(f"checkpoint {stop.name}",
+                           f"checkpoint {stop.name} ({_span(stop.start, stop.end)}) {why}")
+
+    def _least_fuel(self, distance: float, least_time: float, time_left: float) -> float:
+        """Least fuel, L, to drive `distance` m in a time T ∈ [least_time, time_left].
+
+        Fuel ≥ ∫ idle + per_metre·v + drag·v³ dt (the acceleration term is ≥ 0);
+        with S ≥ distance the path length, Jensen gives ∫ v³ dt ≥ S³/T², so fuel
+        ≥ idle·T + per_metre·D + drag·D³/T², a convex function of T minimised here.
+        """
+        idle, per_metre, drag = self._fuel
+        low = max(least_time, 0.0)
+        if distance <= 0.0:
+            return idle * low
+        # 0 = d/dT (idle·T + drag·D³/T²) at T* = D·(2·drag/idle)^(1/3).
+        best = distance * (2.0 * drag / idle) ** (1.0 / 3.0) if idle > 0 else _INF
+        duration = min(max(best, low), max(time_left, low))
+        if duration == _INF:
+            return per_metre * distance
+        return idle * duration + per_metre * distance + drag * distance**3 / duration**2
+
+    def _needs(self, p: Progress) -> tuple[list[float], float, float] | Obligation:
+        """The earliest times per checkpoint index, the earliest goal time and the
+        least total fuel; or the obligation that can no longer be met."""
+        found = self._earliest(p)
+        if isinstance(found, Obligation):
+            return found
+        earliest, goal_time, distance = found
+        fuel = 0.0
+        if self._budget_fuel < _INF:
+            time_left = self._budget_time - p.time
+            fuel = p.fuel + self._least_fuel(distance, goal_time - p.time, time_left)
+        return earliest, goal_time, fuel
+
+    def obligations(self, p: Progress) -> tuple[Obligation, ...]:
+        """The obligations of the rest of the mission from `p`: the deadline of each
+        remaining checkpoint that has one, the time budget and the fuel budget
+        (those that are set); or the one obligation that can no longer be met."""
+        found = self._needs(p)
+        if isinstance(found, Obligation):
+            return (found,)
+        earliest, goal_time, fuel = found
+        out = [
+            Obligation(f"checkpoint {s.name}", earliest[s.index], s.deadline, "s")
+            for s in self._plan(p.remaining).stops
+            if s.deadline < _INF
+        ]
+        if self._budget_time < _INF:
+            out.append(Obligation("budget.time", goal_time, self._budget_time, "s"))
+        if self._budget_fuel < _INF:
+            out.append(Obligation("budget.fuel", fuel, self._budget_fuel, "L"))
+        return tuple(out)
+
+    def is_feasible(self, p: Progress) -> bool:
+        """True when every obligation from `p` has a margin ≥ 0 (as `obligations`,
+        without building them: this is the call a monitor makes per successor)."""
+        found = self._needs(p)
+        if isinstance(found, Obligation):
+            return False
+        earliest, goal_time, fuel = found
+        for s in self._plan(p.remaining).stops:
+            if not earliest[s.index] <= s.deadline:
+                return False
+        return goal_time <= self._budget_time and fuel <= self._budget_fuel
+
+
+# --- module-level API ----------------------------------------------------------
+
+_last: tuple[Mission, FeasibilityBound] | None = None
+
+
+def _bound(mission: Mission) -> FeasibilityBound:
+    # One-entry cache by identity: hashing a Mission walks all of it, and a
+    # caller evaluating successors passes the same Mission object every time.
+    global _last
+    last = _last
+    if last is not None and last[0] is mission:
+        return last[1]
+    bound = FeasibilityBound.from_mission(mission)
+    _last = (mission, bound)
+    return bound
+
+
+def lower_bound(mission: Mission, progress: Progress) -> tuple[Obligation, ...]:
+    """The obligations of the rest of `mission` from `progress` (see
+    `FeasibilityBound.obligations`); `needed` never over-estimates."""
+    return _bound(mission).obligations(progress)
+
+
+def is_feasible(mission: Mission, progress: Progress) -> bool:
+    """True when nothing is already impossible and every margin is ≥ 0."""
+    return _bound(mission).is_feasible(progress)
+
+
+def analyse(mission: Mission) -> tuple[Finding, ...]:
+    """Everything `rtaa check` reports about a compiled mission: the E-INFEASIBLE
+    obligations from the start state, then the warnings of `rtaa.spec.lint.lint`."""
+    found = []
+    for o in lower_bound(mission, Progress.at_start(mission)):
+        if not o.margin >= 0:
+            found.append(Finding("E-INFEASIBLE", o.subject, o.message, _hint(mission, o)))
+    return (*found, *lint(mission))
+
+
+def _hint(mission: Mission, o: Obligation) -> str | None:
+    if o.reason:
+        return None
+    v = max(mission.road.speed_limit, mission.start.speed)
+    if o.unit == "L":
+        return (f"even the most economical drive at ≤ {v:g} m/s needs that much; "
+                "raise the fuel budget or shorten the mission")
+    return (f"that is the earliest arrival at ≤ {v:g} m/s with lane changes of "
+            f"≥ {mission.vehicle.lane_change_time:g} s; relax it or move the checkpoints")
