@@ -216,8 +216,7 @@ def test_keeps_comment_after_a_closing_brace_on_that_brace():
 def test_keeps_own_line_comments_above_the_next_statement_at_its_indentation():
     text = "mission m {\n  # the road\n      road {\n# four lanes\n lanes 4\n}\n}\n"
     assert format_text(text) == (
-        "mission m {\n    # the road\n    road {\n        # four lanes\n        lanes 4\n"
-        "    }\n}\n"
+        "mission m {\n    # the road\n    road {\n        # four lanes\n        lanes 4\n    }\n}\n"
     )
 
 

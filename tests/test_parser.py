@@ -189,9 +189,7 @@ def test_parses_all_five_rule_patterns():
     )
     assert pattern("never in R1") == ast.Never(ast.In(I("R1")))
     assert pattern("eventually at A") == ast.Eventually(ast.At(I("A")))
-    assert pattern("eventually within 25 s at A") == ast.Eventually(
-        ast.At(I("A")), Q(25.0, "s")
-    )
+    assert pattern("eventually within 25 s at A") == ast.Eventually(ast.At(I("A")), Q(25.0, "s"))
     assert pattern("at A before at B") == ast.Before(ast.At(I("A")), ast.At(I("B")))
     assert pattern("whenever at B then eventually within 10 s lane == 1") == ast.Whenever(
         ast.At(I("B")), Q(10.0, "s"), ast.Compare(I("lane"), "==", Q(1.0))
@@ -231,9 +229,7 @@ def test_flattens_chains_of_and_and_or_but_not_parenthesised_ones():
 
 def test_parses_before_with_disjunctions_on_both_sides():
     a, b, c, d = (ast.At(I(n)) for n in "abcd")
-    assert pattern("at a or at b before at c or at d") == ast.Before(
-        ast.Or((a, b)), ast.Or((c, d))
-    )
+    assert pattern("at a or at b before at c or at d") == ast.Before(ast.Or((a, b)), ast.Or((c, d)))
 
 
 def test_parses_unitless_within_bound_before_a_parenthesised_comparison():
