@@ -1,0 +1,91 @@
+"""Every registered monitor passes `check_monitor` on every shipped mission."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import pytest
+
+import rtaa.monitor.baselines
+import rtaa.monitor.orca
+from rtaa.model.command import Command
+from rtaa.monitor.base import MONITORS, Decision, Monitor, Violation, register_monitor
+from rtaa.monitor.check import MonitorCheckError, check_monitor
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.spec.compile import load_mission
+
+SPECS = sorted((Path(__file__).parent.parent / "specs").glob("*.mission"))
+MISSIONS = {path.stem: load_mission(path) for path in SPECS}
+SHIPPED = (rtaa.monitor.baselines, rtaa.monitor.orca)  # importing them registers their monitors
+
+
+def test_the_shipped_missions_and_baselines_are_found():
+    assert len(MISSIONS) >= 3
+    assert {"none", "simplex", "orca"} <= set(MONITORS)
+
+
+@pytest.mark.parametrize("mission", sorted(MISSIONS))
+@pytest.mark.parametrize("name", sorted(MONITORS))
+def test_registered_monitor_passes_the_monitor_checker(name, mission):
+    check_monitor(MONITORS[name], MISSIONS[mission])
+
+
+# --- the checker catches what it promises to catch ------------------------------------
+
+MISSION = next(iter(MISSIONS.values()))
+
+
+def _registered(name: str, decide) -> type[Monitor]:
+    cls = type(name, (Monitor,), {"__doc__": "A broken monitor.", "decide": decide})
+    register_monitor(name)(cls)
+    return cls
+
+
+@pytest.fixture
+def unregister():
+    before = dict(MONITORS)
+    yield
+    MONITORS.clear()
+    MONITORS.update(before)
+
+
+def test_checker_rejects_a_monitor_that_accepts_non_finite_input(unregister):
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        return Decision(True, u_nom, u_nom)
+
+    with pytest.raises(MonitorCheckError, match="accepted a non-finite input"):
+        check_monitor(_registered("credulous", decide), MISSION)
+
+
+def test_checker_rejects_a_monitor_whose_decisions_depend_on_its_past(unregister):
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        self.calls = getattr(self, "calls", 0) + 1  # never cleared by reset()
+        if self.calls > 10:
+            return Decision(False, Command(u_nom.target_lane, 0.0), u_nom,
+                            violation=Violation("gap", "S_p", 0, -1.0))
+        return Decision(True, u_nom, u_nom)
+
+    with pytest.raises(MonitorCheckError, match="after reset"):
+        check_monitor(_registered("forgetful", decide), MISSION)
+
+
+def test_checker_rejects_a_monitor_that_runs_an_off_road_command(unregister):
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        violation = Violation("gap", "S_p", 0, -1.0)
+        return Decision(False, Command(-1, 0.0), u_nom, violation=violation)
+
+    with pytest.raises(MonitorCheckError, match="lane in 0"):
+        check_monitor(_registered("ditch", decide), MISSION)
+
+
+def test_checker_rejects_a_monitor_that_accepts_yet_runs_another_command(unregister):
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        if not (math.isfinite(inp.x) and u_nom.is_finite()):
+            violation = Violation("input", "input", 0, -math.inf)
+            return Decision(False, Command(inp.lane, 0.0), u_nom, violation=violation)
+        return Decision(True, dataclasses.replace(u_nom, target_speed=0.0), u_nom)
+
+    with pytest.raises(MonitorCheckError, match="accepted, but executes"):
+        check_monitor(_registered("sneaky", decide), MISSION)
