@@ -55,20 +55,13 @@ INDENT = "    "
 
 # Neighbouring mission items of different groups get a blank line between them.
 _GROUPS: dict[str, str] = {
-    "road": "world",
-    "traffic": "world",
-    "start": "world",
-    "simulation": "world",
-    "checkpoint": "route",
-    "restricted": "route",
-    "goal": "route",
-    "order": "route",
-    "budget": "budget",
-    "platform": "platform",
-    "monitor": "assurance",
-    "fallback": "assurance",
-    "description": "description",
-    "rule": "rule",
+    word: group
+    for group, words in {
+        "world": "road traffic start simulation",
+        "route": "checkpoint restricted goal order",
+        "assurance": "monitor fallback",
+    }.items()
+    for word in words.split()
 }
 
 # Words that begin a formula without being a name (see `_guard_unit`).
@@ -173,14 +166,12 @@ def _statement(statement: ast.Statement) -> str:
 
 # --- the layout: a list of lines, each knowing the node it stands for ----------
 
-Role = Literal["leaf", "open", "close"]
-
 
 @dataclass(frozen=True)
 class _Line:
     depth: int
     text: str
-    role: Role
+    role: Literal["leaf", "open", "close"]
     node: ast.Node
     gap: bool = False
     """A blank line goes above this line."""
@@ -230,14 +221,18 @@ class _Layout:
             self.lines.append(_Line(depth, _leaf(node), "leaf", node, gap))
 
 
+_ITEM_WORDS: dict[type, str] = {
+    ast.Description: "description",
+    ast.Order: "order",
+    ast.Fallback: "fallback",
+    ast.Rule: "rule",
+}
+
+
 def _group(node: ast.Node) -> str:
-    """The blank-line group of a mission item; statements and faults share one."""
-    if isinstance(node, ast.Section | ast.Region):
-        return _GROUPS.get(node.kind, node.kind)
-    keyword = {ast.Description: "description", ast.Order: "order", ast.Fallback: "fallback"}
-    if isinstance(node, ast.Rule):
-        return _GROUPS["rule"]
-    return _GROUPS.get(keyword.get(type(node), ""), "")
+    """The blank-line group of a mission item; statements and faults share ``""``."""
+    word = node.kind if isinstance(node, ast.Section | ast.Region) else _ITEM_WORDS.get(type(node))
+    return _GROUPS.get(word, word) if word else ""
 
 
 def _leaf(node: ast.Node) -> str:
@@ -359,6 +354,46 @@ def _anchor(line: _Line, src: _Source) -> tuple[int, int]:
 
 
 @dataclass
+class _Placement:
+    """Where each comment goes: above line i (`leading[i]`, the last entry is
+    the end of the file) or at the end of line i (`trailing[i]`)."""
+
+    leading: list[list[_Comment]]
+    trailing: list[_Comment | None]
+
+    def trail(self, i: int, comment: _Comment) -> None:
+        # Only a header can collect two (`mission x  # a` NEWLINE `{  # b`): the
+        # second goes on its own line below, which keeps the comments in order.
+        if self.trailing[i] is None:
+            self.trailing[i] = comment
+        else:
+            self.leading[i + 1].append(replace(comment, own_line=True, blank_above=False))
+
+
+def _place(lines: list[_Line], starts: list[int], ends: list[int], src: _Source) -> _Placement:
+    placed = _Placement([[] for _ in range(len(lines) + 1)], [None] * len(lines))
+    opened = {id(line.node): i for i, line in enumerate(lines) if line.role == "open"}
+    for comment in src.comments:
+        i = bisect.bisect_right(starts, comment.offset) - 1
+        if i >= 0 and lines[i].role == "open" and comment.offset < ends[i]:
+            # Between a header and its `{`: as if written just after the `{`.
+            if comment.own_line:
+                placed.leading[i + 1].append(comment)
+            else:
+                placed.trail(i, comment)
+            continue
+        j = bisect.bisect_right(ends, comment.offset) - 1
+        if comment.own_line or j < 0:
+            placed.leading[i + 1].append(comment)
+            continue
+        line = lines[j]
+        if line.role == "close" and src.line_of(src.braces(line.node)[0]) == comment.line:
+            j = opened[id(line.node)]  # a block written on one line: to its header
+        placed.trail(j, comment)
+    return placed
+
+
+@dataclass
 class _Printer:
     """Emits lines and comments, collapsing blank lines."""
 
@@ -380,69 +415,33 @@ class _Printer:
             self.emit(depth, comment.text)
 
 
-def _attach_trailing(
-    comment: _Comment,
-    i: int,
-    trailing: list[_Comment | None],
-    leading: list[list[_Comment]],
-) -> None:
-    # Only a header can collect two (`mission x  # a` NEWLINE `{  # b`): the
-    # second goes on its own line below, which keeps the comments in order.
-    if trailing[i] is None:
-        trailing[i] = comment
-    else:
-        leading[i + 1].append(replace(comment, own_line=True, blank_above=False))
-
-
 def format_text(text: str, file: str = "<string>") -> str:
-    """The canonical text of `.mission` source, its comments kept; `SpecError` if it
-    does not parse."""
+    """The canonical text of `.mission` source with its comments kept (see the
+    module docstring for where they go); `SpecError` if it does not parse."""
     tree = parse_text(text, file)
     src = _Source(text)
-
     offsets = [c.offset for c in src.comments]
 
     def holds_comment(node: ast.Node) -> bool:
         first = bisect.bisect_left(offsets, src.start(node))
         return first < len(offsets) and offsets[first] < src.braces(node)[1]
 
-    lines = _Layout(expand=holds_comment if src.comments else lambda node: False).file(tree)
+    lines = _Layout(expand=holds_comment).file(tree)
     anchors = [_anchor(line, src) for line in lines]
-    starts = [a[0] for a in anchors]
-    ends = [a[1] for a in anchors]
-    opened = {id(line.node): i for i, line in enumerate(lines) if line.role == "open"}
-    leading: list[list[_Comment]] = [[] for _ in range(len(lines) + 1)]
-    trailing: list[_Comment | None] = [None for _ in lines]
-
-    for comment in src.comments:
-        i = bisect.bisect_right(starts, comment.offset) - 1
-        if i >= 0 and lines[i].role == "open" and comment.offset < ends[i]:
-            # Between a header and its `{`: as if written just after the `{`.
-            if comment.own_line:
-                leading[i + 1].append(comment)
-            else:
-                _attach_trailing(comment, i, trailing, leading)
-            continue
-        j = bisect.bisect_right(ends, comment.offset) - 1
-        if not comment.own_line and j >= 0:
-            line = lines[j]
-            if line.role == "close" and src.line_of(src.braces(line.node)[0]) == comment.line:
-                j = opened[id(line.node)]
-            _attach_trailing(comment, j, trailing, leading)
-            continue
-        leading[bisect.bisect_right(starts, comment.offset)].append(comment)
+    starts = [start for start, _ in anchors]
+    placed = _place(lines, starts, [end for _, end in anchors], src)
 
     printer = _Printer()
     for i, line in enumerate(lines):
         if line.gap:
             printer.blank()
-        inner = line.depth + (1 if line.role == "close" else 0)
-        printer.comments(inner, leading[i])
-        if leading[i] and line.role != "close":
-            above = src.line_of(starts[i]) - 1
-            if above > leading[i][-1].line and src.is_blank(above):
-                printer.blank()
-        suffix = f"  {trailing[i].text}" if trailing[i] is not None else ""
+        leading = placed.leading[i]
+        printer.comments(line.depth + (line.role == "close"), leading)
+        above = src.line_of(starts[i]) - 1
+        if leading and line.role != "close" and above > leading[-1].line and src.is_blank(above):
+            printer.blank()
+        comment = placed.trailing[i]
+        suffix = "" if comment is None else f"  {comment.text}"
         printer.emit(line.depth, line.text + suffix, opens=line.role == "open")
-    printer.comments(0, leading[len(lines)])
+    printer.comments(0, placed.leading[-1])
     return "\n".join(printer.out) + "\n" if printer.out else ""
