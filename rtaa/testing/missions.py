@@ -59,76 +59,86 @@ _FUEL_SCALE = 0.2
 """Fuel values drawn lie in [0, _FUEL_SCALE] L."""
 
 
+# Values are drawn from these fixed strategies and shaped in Python: a
+# strategy built afresh per draw costs hypothesis a validation each time, which
+# dominated the cost of a generated example.
+_FRACTION = st.floats(0.0, 1.0)
+_MAYBE = st.booleans()
+
+
+def _below(draw: st.DrawFn, n: int) -> int:
+    # `st.integers` is cached by its arguments, so this builds nothing new.
+    return draw(st.integers(0, n - 1))
+
+
+def _pick(draw: st.DrawFn, options: Sequence[T]) -> T:
+    return options[_below(draw, len(options))]
+
+
+def _lanes(draw: st.DrawFn, road: Road) -> tuple[int, int]:
+    low = _below(draw, road.lanes)
+    return low, low + _below(draw, road.lanes - low)
+
+
 # --- missions -----------------------------------------------------------------
 
 
-def _metres(low: int, high: int) -> st.SearchStrategy[float]:
+def _metres(draw: st.DrawFn, length: float) -> float:
     # Whole multiples of 10 m: region bounds are then exact landmarks, and a
     # failing example reads well.
-    return st.integers(low // 10, high // 10).map(lambda k: 10.0 * k)
+    return 10.0 * _below(draw, int(length) // 10)
 
 
-def _seconds() -> st.SearchStrategy[float]:
-    return st.integers(0, int(_TIME_SCALE) * 2).map(lambda k: k / 2)
+def _seconds(draw: st.DrawFn) -> float:
+    return _below(draw, 2 * int(_TIME_SCALE) + 1) / 2
 
 
-@st.composite
 def _stretch(draw: st.DrawFn, length: float) -> tuple[float, float]:
-    start = draw(_metres(0, int(length) - 10))
-    end = draw(st.sampled_from([start, start + 10.0, start + 40.0, start + 100.0]))
-    return start, min(end, length)
+    start = _metres(draw, length)
+    return start, min(start + _pick(draw, (0.0, 10.0, 40.0, 100.0)), length)
 
 
-@st.composite
 def _checkpoints(draw: st.DrawFn, road: Road) -> tuple[Checkpoint, ...]:
-    count = draw(st.integers(1, 3))
     result = []
-    for name in "ABC"[:count]:
-        start, end = draw(_stretch(road.length))
-        deadline = draw(st.none() | _seconds())
-        lane = draw(st.integers(0, road.lanes - 1))
-        result.append(Checkpoint(name, lane, start, end, deadline))
+    for name in "ABC"[: 1 + _below(draw, 3)]:
+        start, end = _stretch(draw, road.length)
+        deadline = _seconds(draw) if draw(_MAYBE) else None
+        result.append(Checkpoint(name, _below(draw, road.lanes), start, end, deadline))
     return tuple(result)
 
 
-@st.composite
 def _restricted(draw: st.DrawFn, road: Road) -> tuple[RestrictedRegion, ...]:
     result = []
-    for k in range(draw(st.integers(0, 2))):
-        low = draw(st.integers(0, road.lanes - 1))
-        high = draw(st.integers(low, road.lanes - 1))
-        start, end = draw(_stretch(road.length))
-        result.append(RestrictedRegion(f"R{k + 1}", (low, high), start, end))
+    for k in range(_below(draw, 3)):
+        lanes = _lanes(draw, road)
+        start, end = _stretch(draw, road.length)
+        result.append(RestrictedRegion(f"R{k + 1}", lanes, start, end))
     return tuple(result)
 
 
-@st.composite
 def _goal(draw: st.DrawFn, road: Road) -> Goal:
-    start = draw(_metres(0, int(road.length)))
-    end = draw(st.sampled_from([math.inf, start, start + 50.0]))
-    lanes = None
-    if draw(st.booleans()):
-        low = draw(st.integers(0, road.lanes - 1))
-        lanes = (low, draw(st.integers(low, road.lanes - 1)))
-    return Goal(start, end, lanes)
+    start = _metres(draw, road.length)
+    end = _pick(draw, (math.inf, start, start + 50.0))
+    return Goal(start, end, _lanes(draw, road) if draw(_MAYBE) else None)
 
 
-@st.composite
 def _order(draw: st.DrawFn, checkpoints: Sequence[Checkpoint]) -> tuple[str, ...]:
     # Half the orders follow the road (feasible when driving forwards), half
     # are any permutation; either may leave checkpoints out.
-    if len(checkpoints) < 2 or draw(st.booleans()):
+    if len(checkpoints) < 2 or draw(_MAYBE):
         return ()
-    if draw(st.booleans()):
+    if draw(_MAYBE):
         names = [c.name for c in sorted(checkpoints, key=lambda c: (c.start, c.end))]
     else:
         names = draw(st.permutations([c.name for c in checkpoints]))
-    return tuple(names[: draw(st.integers(2, len(names)))])
+    return tuple(names[: 2 + _below(draw, len(names) - 1)])
 
 
-def _budget() -> st.SearchStrategy[Budget]:
-    fuel = st.integers(0, 20).map(lambda k: k * _FUEL_SCALE / 20)
-    return st.builds(Budget, st.none() | _seconds(), st.none() | fuel)
+def _budget(draw: st.DrawFn) -> Budget:
+    # Each limit is present in about three missions out of four.
+    time = _seconds(draw) if _below(draw, 4) != 1 else None
+    fuel = _below(draw, 21) * _FUEL_SCALE / 20 if _below(draw, 4) != 1 else None
+    return Budget(time, fuel)
 
 
 # A formula's shape is drawn once per formula from one module-level recursive
@@ -202,10 +212,11 @@ def formulas(mission: Mission) -> st.SearchStrategy[StateFormula]:
 
 
 _WITHIN = st.integers(0, 40).map(lambda k: k / 2)
+_SECONDS = st.integers(0, 2 * int(_TIME_SCALE)).map(lambda k: k / 2)
 _PATTERN_SHAPES = st.one_of(
     st.tuples(st.just("always"), _SHAPES),
     st.tuples(st.just("never"), _SHAPES),
-    st.tuples(st.just("eventually"), _SHAPES, st.none() | _seconds()),
+    st.tuples(st.just("eventually"), _SHAPES, st.none() | _SECONDS),
     st.tuples(st.just("before"), _SHAPES, _SHAPES),
     st.tuples(st.just("whenever"), _SHAPES, _SHAPES, _WITHIN),
 )
@@ -234,22 +245,20 @@ def patterns(mission: Mission) -> st.SearchStrategy[PatternSpec]:
 @st.composite
 def missions(draw: st.DrawFn) -> Mission:
     """Small valid missions with every kind of element and rule."""
-    lanes = draw(st.integers(2, 4))
-    road = Road(lanes, draw(st.sampled_from([300.0, 600.0, 1000.0])), 30.0)
-    start = StartState(draw(st.integers(0, lanes - 1)), 0.0, 20.0)
-    checkpoints = draw(_checkpoints(road))
+    lanes = 2 + _below(draw, 3)
+    road = Road(lanes, _pick(draw, (300.0, 600.0, 1000.0)), 30.0)
+    checkpoints = _checkpoints(draw, road)
     mission = Mission(
         "generated",
         road,
-        start,
-        draw(_goal(road)),
+        StartState(_below(draw, lanes), 0.0, 20.0),
+        _goal(draw, road),
         checkpoints=checkpoints,
-        restricted=draw(_restricted(road)),
-        order=draw(_order(checkpoints)),
-        budget=draw(_budget()),
+        restricted=_restricted(draw, road),
+        order=_order(draw, checkpoints),
+        budget=_budget(draw),
     )
-    count = draw(st.integers(0, 3))
-    rules = tuple(RuleSpec(f"r{k}", draw(patterns(mission))) for k in range(count))
+    rules = tuple(RuleSpec(f"r{k}", draw(patterns(mission))) for k in range(_below(draw, 4)))
     return dataclasses.replace(mission, rules=rules)
 
 
@@ -312,15 +321,7 @@ def _landmarks(mission: Mission) -> dict[str, list[float]]:
     return {var: sorted(v for v in values if math.isfinite(v)) for var, values in marks.items()}
 
 
-# Trace values are drawn from these fixed strategies and shaped in Python:
-# strategies built afresh per draw cost hypothesis a validation each time.
-_CHOICE = st.integers(0, 2**16)
-_FRACTION = st.floats(0.0, 1.0)
 _NUDGES = (-1.0, -0.25, 0.25, 1.0)
-
-
-def _pick(draw: st.DrawFn, options: Sequence[T]) -> T:
-    return options[draw(_CHOICE) % len(options)]
 
 
 def _near(draw: st.DrawFn, marks: Sequence[float], low: float, high: float) -> float:
@@ -371,7 +372,7 @@ def _waypoint(
     """A (position, lane) in, at the edge of, or just outside a target."""
     low, high, start, end = _pick(draw, targets)
     position = _near(draw, (start, end), start - 20.0, end + 20.0)
-    return position, low + draw(_CHOICE) % (high - low + 1)
+    return position, low + _below(draw, high - low + 1)
 
 
 def _top(draw: st.DrawFn, marks: Sequence[float], scale: float) -> float:
@@ -381,10 +382,13 @@ def _top(draw: st.DrawFn, marks: Sequence[float], scale: float) -> float:
 
 
 def _rising(draw: st.DrawFn, marks: Sequence[float], top: float, size: int) -> list[float]:
-    # Non-decreasing values in [0, top], biased to the landmarks below top.
+    # Non-decreasing values in [0, top] ending at top, biased to the landmarks
+    # below top.
+    if size == 0:
+        return []
     below = [m for m in marks if 0.0 <= m <= top] + [top]
-    values = [min(max(_near(draw, below, 0.0, top), 0.0), top) for _ in range(size)]
-    return sorted(values)
+    values = [min(max(_near(draw, below, 0.0, top), 0.0), top) for _ in range(size - 1)]
+    return [*sorted(values), top]
 
 
 def _others(draw: st.DrawFn, marks: dict[str, list[float]]) -> dict[str, float]:
@@ -392,7 +396,7 @@ def _others(draw: st.DrawFn, marks: dict[str, list[float]]) -> dict[str, float]:
     # ttc are sometimes inf (no vehicle relevant).
     values = {var: _near(draw, marks[var], 0.0, 40.0) for var in ("speed", "gap", "ttc")}
     for var in ("gap", "ttc"):
-        if draw(_CHOICE) % 4 == 0:
+        if _below(draw, 4) == 0:
             values[var] = math.inf
     return values
 
@@ -405,7 +409,7 @@ def _tour(draw: st.DrawFn, mission: Mission) -> list[tuple[float, int]]:
     low, high = goal.lanes or (0, mission.road.lanes - 1)
     stops.append((goal.start, min(goal.end, goal.start + 50.0), low, high))
     return [
-        (start + draw(_FRACTION) * (end - start), low + draw(_CHOICE) % (high - low + 1))
+        (start + draw(_FRACTION) * (end - start), low + _below(draw, high - low + 1))
         for start, end, low, high in stops
     ]
 
@@ -424,7 +428,7 @@ def samples(draw: st.DrawFn, mission: Mission) -> Sample:
 @st.composite
 def traces(draw: st.DrawFn, mission: Mission, max_size: int = 10) -> list[Sample]:
     """Finite traces for `mission`: up to `max_size` steps each heading for one
-    of its regions (or anywhere on the road), and in a third of the traces one
+    of its regions (or anywhere on the road), and in half of the traces one
     more step inside each checkpoint and the goal. Positions increase, except
     in about one trace in ten, which wanders back and forth; time and fuel
     never decrease and end at, just beside or away from the mission's limits."""
@@ -432,9 +436,9 @@ def traces(draw: st.DrawFn, mission: Mission, max_size: int = 10) -> list[Sample
     targets = _targets(mission)
     size = draw(st.integers(0, max_size))
     waypoints = [_waypoint(draw, targets) for _ in range(size)]
-    if draw(_CHOICE) % 3 == 0:
+    if _below(draw, 2) == 0:
         waypoints += _tour(draw, mission)
-    if draw(_CHOICE) % 10 > 0:
+    if _below(draw, 10) > 0:
         waypoints.sort()
     n = len(waypoints)
     times = _rising(draw, marks["time"], _top(draw, marks["time"], _TIME_SCALE), n)
