@@ -28,6 +28,7 @@ from rtaa.spec.check import (
     read_block,
 )
 from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
+from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
 from rtaa.spec.parser import parse_text, read_source
 
@@ -557,12 +558,11 @@ class _MissionCompiler:
 
     def static_findings(self, mission: m.Mission) -> list[Diagnostic]:
         """Infeasibility and warnings of `rtaa.spec.feasibility`, placed at their source."""
-        from rtaa.spec.feasibility import analyse
-
         out = []
         for finding in analyse(mission):
+            deadline = "deadline" in finding.message
             span = (
-                self.spans.get(finding.subject + ".by")
+                (self.spans.get(finding.subject + ".by") if deadline else None)
                 or self.spans.get(finding.subject)
                 or self.spans.get(finding.subject.split(".")[0])
                 or next(iter(self.spans.values()), ast.NO_SPAN)

@@ -1,0 +1,202 @@
+"""The `rtaa` command line: check, fmt, graph (and run, bench as they land).
+
+Exit codes, for every command: 0 success (warnings allowed), 1 the input has
+errors (or, for ``fmt --check``, would be reformatted), 2 usage error or an
+unreadable file, 3 an internal error (a bug in rtaa: please report it).
+No input makes rtaa print a Python traceback; set ``RTAA_DEBUG=1`` to see one
+for an internal error.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from rtaa.spec.compile import CheckResult, check_file
+from rtaa.spec.diagnostics import render
+
+__all__ = ["app", "main"]
+
+EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+
+app = typer.Typer(
+    name="rtaa",
+    help="Mission-level runtime assurance for autonomous driving.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+Files = Annotated[
+    list[Path], typer.Argument(help="One or more .mission files.", show_default=False)
+]
+
+
+def _exit_code(results: list[CheckResult]) -> int:
+    if any(d.code == "E-IO" for r in results for d in r.diagnostics):
+        return EXIT_USAGE
+    return EXIT_OK if all(r.ok for r in results) else EXIT_ERRORS
+
+
+def _summary(result: CheckResult) -> list[str]:
+    """The verdict and the automaton's size, for a file that compiled."""
+    from rtaa.spec.automaton import MissionAutomaton
+    from rtaa.spec.feasibility import Progress, lower_bound
+
+    mission = result.mission
+    assert mission is not None
+    lines = [f"mission {mission.name}: feasible" if result.ok else f"mission {mission.name}"]
+    for ob in lower_bound(mission, Progress.at_start(mission)):
+        lines.append(
+            f"  {ob.subject}: needs ≥ {ob.needed:.4g} {ob.unit} of {ob.available:.4g} {ob.unit}"
+            f" (margin {ob.margin:+.4g} {ob.unit})"
+        )
+    automaton = MissionAutomaton.from_mission(mission)
+    size = automaton.size
+    lines.append(
+        f"  automaton: {len(automaton.components)} components, "
+        f"{size.locations_sum} locations ({size.locations_product} location tuples), "
+        f"{size.transitions} transitions"
+    )
+    return lines
+
+
+@app.command()
+def check(
+    files: Files,
+    output_format: Annotated[
+        str, typer.Option("--format", help="Output format: text or json.")
+    ] = "text",
+    summary: Annotated[
+        bool, typer.Option("--summary", help="Also print the feasibility bound and automaton size.")
+    ] = False,
+) -> None:
+    """Check .mission files: diagnostics and the static feasibility verdict.
+
+    Exits 0 when every file is clean or has warnings only, 1 when any has
+    errors (including an infeasible mission), 2 when a file cannot be read.
+    """
+    if output_format not in ("text", "json"):
+        _usage(f"--format must be 'text' or 'json', not {output_format!r}")
+    results = [check_file(path) for path in files]
+    if output_format == "json":
+        objects = [d.to_json() for r in results for d in r.diagnostics]
+        typer.echo(json.dumps(objects, indent=2, ensure_ascii=False))
+        raise typer.Exit(_exit_code(results))
+    errors = warnings = 0
+    for result in results:
+        if result.diagnostics:
+            typer.echo(render(result.diagnostics, result.source))
+        errors += sum(d.code.startswith("E-") for d in result.diagnostics)
+        warnings += sum(d.code.startswith("W-") for d in result.diagnostics)
+        verdict = "ok" if result.ok else "FAILED"
+        typer.echo(f"{result.file}: {verdict}")
+        if summary and result.mission is not None:
+            typer.echo("\n".join(_summary(result)))
+    typer.echo(f"{len(results)} file(s): {errors} error(s), {warnings} warning(s)")
+    raise typer.Exit(_exit_code(results))
+
+
+@app.command()
+def fmt(
+    files: Files,
+    check_only: Annotated[
+        bool, typer.Option("--check", help="Change nothing; exit 1 if a file would change.")
+    ] = False,
+) -> None:
+    """Rewrite .mission files in the canonical format (comments are kept)."""
+    from rtaa.spec.format import format_text
+    from rtaa.spec.parser import read_source
+
+    from rtaa.spec.diagnostics import SpecError
+
+    code = EXIT_OK
+    for path in files:
+        try:
+            text = read_source(path)
+            formatted = format_text(text, str(path))
+        except SpecError as err:
+            typer.echo(render(err.diagnostics, err.source))
+            is_io = any(d.code == "E-IO" for d in err.diagnostics)
+            code = max(code, EXIT_USAGE if is_io else EXIT_ERRORS)
+            continue
+        if formatted == text:
+            continue
+        if check_only:
+            typer.echo(f"would reformat {path}")
+            code = max(code, EXIT_ERRORS)
+        else:
+            _write_atomically(path, formatted)
+            typer.echo(f"reformatted {path}")
+    raise typer.Exit(code)
+
+
+@app.command()
+def graph(
+    file: Annotated[Path, typer.Argument(help="A .mission file.", show_default=False)],
+    output: Annotated[
+        Path | None, typer.Option("--output", "-o", help="Write the DOT here instead of stdout.")
+    ] = None,
+) -> None:
+    """Print the mission's predicate automaton as Graphviz DOT."""
+    from rtaa.spec.automaton import MissionAutomaton
+    from rtaa.spec.dot import to_dot
+
+    result = check_file(file)
+    if result.mission is None:
+        typer.echo(render(result.diagnostics, result.source), err=True)
+        raise typer.Exit(_exit_code([result]) or EXIT_ERRORS)
+    dot = to_dot(MissionAutomaton.from_mission(result.mission))
+    if output is None:
+        typer.echo(dot)
+    else:
+        _write_atomically(output, dot)
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """Replace `path` with `text` so a crash never leaves half a file."""
+    directory = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _usage(message: str) -> None:
+    typer.echo(f"rtaa: error: {message}", err=True)
+    raise typer.Exit(EXIT_USAGE)
+
+
+def main() -> None:
+    """Console entry point: run the app, turning any internal error into exit 3."""
+    try:
+        app()
+    except SystemExit:
+        raise
+    except KeyboardInterrupt:
+        typer.echo("rtaa: interrupted", err=True)
+        sys.exit(130)
+    except Exception as err:  # a bug: report it without a traceback wall
+        if os.environ.get("RTAA_DEBUG"):
+            raise
+        typer.echo(
+            f"rtaa: internal error: {type(err).__name__}: {err}\n"
+            "This is a bug in rtaa; rerun with RTAA_DEBUG=1 to see the traceback.",
+            err=True,
+        )
+        sys.exit(EXIT_INTERNAL)
+
+
+if __name__ == "__main__":
+    main()
