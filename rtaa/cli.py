@@ -18,8 +18,13 @@ from typing import Annotated
 
 import typer
 
+from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import CheckResult, check_file
-from rtaa.spec.diagnostics import render
+from rtaa.spec.diagnostics import SpecError, render
+from rtaa.spec.dot import to_dot
+from rtaa.spec.feasibility import Progress, lower_bound
+from rtaa.spec.format import format_text
+from rtaa.spec.parser import read_source
 
 __all__ = ["app", "main"]
 
@@ -47,9 +52,6 @@ def _exit_code(results: list[CheckResult]) -> int:
 
 def _summary(result: CheckResult) -> list[str]:
     """The verdict and the automaton's size, for a file that compiled."""
-    from rtaa.spec.automaton import MissionAutomaton
-    from rtaa.spec.feasibility import Progress, lower_bound
-
     mission = result.mission
     assert mission is not None
     lines = [f"mission {mission.name}: feasible" if result.ok else f"mission {mission.name}"]
@@ -112,11 +114,6 @@ def fmt(
     ] = False,
 ) -> None:
     """Rewrite .mission files in the canonical format (comments are kept)."""
-    from rtaa.spec.format import format_text
-    from rtaa.spec.parser import read_source
-
-    from rtaa.spec.diagnostics import SpecError
-
     code = EXIT_OK
     for path in files:
         try:
@@ -146,9 +143,6 @@ def graph(
     ] = None,
 ) -> None:
     """Print the mission's predicate automaton as Graphviz DOT."""
-    from rtaa.spec.automaton import MissionAutomaton
-    from rtaa.spec.dot import to_dot
-
     result = check_file(file)
     if result.mission is None:
         typer.echo(render(result.diagnostics, result.source), err=True)
