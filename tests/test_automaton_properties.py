@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import itertools
 from collections import Counter
+from pathlib import Path
 
+import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from rtaa.spec.automaton import MissionAutomaton, MissionState
+from rtaa.spec.compile import load_mission
+from rtaa.spec.dot import to_dot
 from rtaa.spec.formula import AlwaysP, Sample
 from rtaa.spec.mission import Mission, RuleSpec
 from rtaa.spec.reference import evaluate
@@ -150,3 +154,24 @@ def test_generated_traces_visit_miss_enter_and_cross_deadlines() -> None:
         "wanders back",
     ]:
         assert counts[case] >= 10, (case, sorted(counts.items()))
+
+
+SHIPPED = sorted((Path(__file__).parents[1] / "specs").glob("*.mission"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_spec_automaton_agrees_with_reference(path: Path) -> None:
+    mission = load_mission(path)
+    automaton = MissionAutomaton.from_mission(mission)
+    assert to_dot(automaton, mission.name).startswith(f'digraph "{mission.name}" {{')
+
+    @settings(max_examples=40, deadline=None)
+    @given(traces(mission))
+    def agrees(trace: list[Sample]) -> None:
+        state = automaton.initial()
+        for sample in trace:
+            state = automaton.step(state, sample)
+        verdict = evaluate(mission, trace)
+        assert component_verdicts(automaton, state) == verdict.results
+
+    agrees()
