@@ -201,6 +201,18 @@ def test_accepts_a_lane_change_into_a_free_lane():
     assert MONITOR.decide(_ego(others=[(180.0, 8.0, 25.0)]), Command(2, 25.0)).accepted
 
 
+def test_accepts_finishing_a_lane_change_past_the_lane_boundary():
+    # y = 6.5: lane 2 is nearest; the tracking law still moves 2.5 m/s toward its centre.
+    assert MONITOR.decide(_ego(y=6.5), Command(2, 25.0)).accepted
+
+
+def test_moves_to_the_free_neighbouring_lane_when_boxed_in_by_leader_and_follower():
+    others = [(115.0, 4.0, 15.0), (85.0, 4.0, 30.0)]
+    decision = MONITOR.decide(_ego(others=others), Command(1, 25.0))
+    assert not decision.accepted
+    assert decision.command.target_lane in (0, 2)
+
+
 def test_clips_a_target_speed_above_the_speed_limit():
     decision = MONITOR.decide(_ego(), Command(1, 34.0))
     assert not decision.accepted

@@ -27,11 +27,13 @@ toward the target lane); the other vehicles' velocities come from the input;
 the ORCA velocity becomes a command adjustment (target speed: its x component
 clipped to [0, speed limit]; target lane: the nominal one while ORCA keeps at
 least half of the preferred lateral speed toward it, else the current lane
-unless ORCA's lateral speed clearly (≥ `lateral_threshold`) moves to a
-neighbour). The command is accepted iff the adjustment leaves it unchanged;
-otherwise the adjustment runs. The other vehicles do not run ORCA; sharing
-the avoidance (`responsibility` ½, the paper's reciprocal choice) is kept as
-the default and 1 takes it all.
+unless ORCA's lateral speed clearly (by ≥ `lateral_threshold`) exceeds the one
+that keeps the current lane, toward a neighbour). The command is accepted
+iff the adjustment leaves it unchanged; otherwise the adjustment runs.
+
+The other vehicles (highway-env's IDM/MOBIL) do not run ORCA; the paper's
+reciprocal share (`responsibility` ½) is still the default, and 1 makes the
+ego take all of each avoidance.
 """
 
 from __future__ import annotations
@@ -330,9 +332,13 @@ class OrcaMonitor(Monitor):
 
     def _preferred_velocity(self, inp: MonitorInput, u_nom: Command) -> Vector:
         """(target speed, the tracking law's lateral speed toward the target lane), m/s."""
-        lateral = -(inp.y - self.mission.road.lane_center(u_nom.target_lane)) / self._tau_lateral
+        return (u_nom.target_speed, self._lateral_speed(inp, u_nom.target_lane))
+
+    def _lateral_speed(self, inp: MonitorInput, lane: int) -> float:
+        """The tracking law's lateral speed toward `lane`'s centre, m/s."""
+        lateral = -(inp.y - self.mission.road.lane_center(lane)) / self._tau_lateral
         reach = abs(inp.speed) * math.sin(math.pi / 4)  # heading reference is clipped to ±π/4
-        return (u_nom.target_speed, min(max(lateral, -reach), reach))
+        return min(max(lateral, -reach), reach)
 
     def _disc(self, inp: MonitorInput, preferred: Vector) -> float:
         """The LP's speed disc (scaled m/s): the fastest of preferred, current and limit speed,
@@ -350,11 +356,13 @@ class OrcaMonitor(Monitor):
         side = int(np.sign(u_nom.target_lane - inp.lane))
         lateral = velocity[1]
         if side != 0 and side * lateral >= 0.5 * side * preferred[1]:
-            lane = u_nom.target_lane
-        elif abs(lateral) >= self.settings.lateral_threshold:
-            lane = inp.lane + (1 if lateral > 0 else -1)
+            lane = u_nom.target_lane  # ORCA keeps at least half of the lane change
         else:
+            # Against keeping the current lane: does ORCA clearly push to a neighbour?
+            drift = lateral - self._lateral_speed(inp, inp.lane)
             lane = inp.lane
+            if abs(drift) >= self.settings.lateral_threshold:
+                lane += 1 if drift > 0 else -1
         return Command(min(max(lane, 0), road.lanes - 1), speed)
 
     def _violation(
