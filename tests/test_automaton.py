@@ -44,7 +44,7 @@ AT_B = AtRegion("B", 1, 1, 500.0, 560.0)
 
 
 def example() -> Mission:
-    """/tmp/t/ex.mission (adjacent_early), built by hand."""
+    """The example of docs/mission-language.md (adjacent_early), built by hand."""
     return Mission(
         "adjacent_early",
         ROAD,
