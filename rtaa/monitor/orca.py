@@ -279,14 +279,16 @@ class OrcaMonitor(Monitor):
         self.fallback = make_fallback(fallback, mission)
         """What runs when the input itself is unusable."""
         car, limit = mission.vehicle, mission.road.speed_limit
-        self.time_horizon = self.settings.time_horizon or max(mission.platform.ttc, 2.0)
+        horizon = self.settings.time_horizon
+        self.time_horizon = max(mission.platform.ttc, 2.0) if horizon is None else horizon
         """τ, s."""
         self.scale = car.width / car.length
         """s: x is multiplied by it before ORCA runs."""
         self.radius = math.sqrt(2) * car.width
         """Combined radius of two vehicles in scaled coordinates, m."""
         default_reach = 2 * self.time_horizon * limit + 2 * car.length
-        self.neighbour_distance = self.settings.neighbour_distance or default_reach
+        reach = self.settings.neighbour_distance
+        self.neighbour_distance = default_reach if reach is None else reach
         """Vehicles beyond it are ignored, m."""
         self._tau_lateral = TrackingGains().tau_lateral
 
@@ -368,6 +370,8 @@ class OrcaMonitor(Monitor):
     def _violation(
         self, planes: list[HalfPlane], preferred: Vector, u_nom: Command, adjusted: Command
     ) -> Violation:
+        """Why u_nom was adjusted: a half-plane its preferred velocity violates ("orca",
+        margin in scaled m/s), the speed limit, or a target lane off the road."""
         worst = min((plane.distance(self._scaled(preferred)) for plane in planes), default=0.0)
         if worst < 0:
             return Violation("orca", "S_p", 0, worst)
