@@ -175,9 +175,10 @@ def check_monitor(monitor_cls: type[Monitor], mission: Mission) -> None:
                     f"(registered: {', '.join(sorted(MONITORS))})")
     if not (monitor_cls.__doc__ or "").strip():
         raise _fail(name, "has no docstring")
-    if not isinstance(make_monitor(name, mission), monitor_cls):
-        raise _fail(name, "make_monitor built something else")
-    monitor = monitor_cls(mission)
+    # Two instances in all: monitors may compile their prediction on construction.
+    monitor = make_monitor(name, mission)
+    if not isinstance(monitor, monitor_cls):
+        raise _fail(name, f"make_monitor built a {type(monitor).__name__}")
     first = _run(name, monitor, mission)
     _compare(name, "a second instance", first, _run(name, monitor_cls(mission), mission))
     monitor.reset()
