@@ -111,4 +111,4 @@ def make_monitor(name: str, mission: Mission, **options: object) -> Monitor:
     except KeyError:
         known = ", ".join(sorted(MONITORS)) or "none"
         raise KeyError(f"no monitor named {name!r}; registered: {known}") from None
-    return cls(mission, **options)  # type: ignore[call-arg]
+    return cls(mission, **options)

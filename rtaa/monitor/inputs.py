@@ -17,7 +17,7 @@ __all__ = ["MonitorInput", "OtherVehicles"]
 
 
 def _frozen(values: np.ndarray, dtype: type) -> np.ndarray:
-    array = np.array(values, dtype=dtype)
+    array: np.ndarray = np.array(values, dtype=dtype)
     array.setflags(write=False)
     return array
 

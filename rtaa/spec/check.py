@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from rtaa.spec import ast
 from rtaa.spec.diagnostics import Diagnostic, did_you_mean
@@ -139,7 +140,7 @@ class Checker:
             return self._wrong(value, "'persistent' or a time", what)
         raise ValueError(f"unknown value kind {kind!r}")
 
-    def _wrong(self, value: ast.Value, expected: str, what: str, sample: str | None = None) -> None:
+    def _wrong(self, value: ast.Value, expected: str, what: str, sample: str | None = None) -> Any:
         found = {
             ast.Quantity: "a number",
             ast.Range: "a range",
@@ -173,7 +174,7 @@ def read_block(
     what: str,
     fields: dict[str, Field],
     owner: ast.Node,
-) -> dict[str, tuple[object, ast.Node]]:
+) -> dict[str, tuple[Any, ast.Node]]:
     """Read `block` (called `what` in messages) against `fields`.
 
     Returns each present setting's converted value (None where a diagnostic
@@ -182,7 +183,7 @@ def read_block(
     formula, value the AST formula) and constraint keys of kind ``">=" +
     dimension`` (``gap >= 5 m``).
     """
-    out: dict[str, tuple[object, ast.Node]] = {}
+    out: dict[str, tuple[Any, ast.Node]] = {}
     unknown: list[str] = []
     for stmt in block.statements:
         key, node = _key(stmt)
@@ -249,7 +250,7 @@ def _unknown(checker: Checker, stmt: ast.Statement, key: str, what: str, fields)
     else:
         names = [k for k in fields if k not in (STRETCH, ACTIVE)]
         hint = did_you_mean(key, names) or ("allowed here: " + ", ".join(names) if names else None)
-        checker.error("E-UNKNOWN", stmt.key, f"unknown setting '{key}' in {what}", hint)  # type: ignore[union-attr]
+        checker.error("E-UNKNOWN", stmt.key, f"unknown setting '{key}' in {what}", hint)
 
 
 def _convert(checker: Checker, stmt: ast.Statement, spec: Field, key: str) -> object:

@@ -297,7 +297,9 @@ class _MissionCompiler:
     def _stretch(self, stretch, node: ast.Node, road: m.Road | None) -> bool:
         if stretch is None:
             return False
-        for x in stretch if road is not None else ():
+        if road is None:
+            return True
+        for x in stretch:
             if x is not None and not 0 <= x <= road.length:
                 self.checker.error(
                     "E-RANGE",
@@ -451,7 +453,8 @@ class _MissionCompiler:
         return m.FallbackSettings(node.kind.name, settings.horizon, settings.step)
 
     def _rules(self, rules: list[ast.Rule]) -> tuple[m.RuleSpec, ...]:
-        out, seen = [], {}
+        out: list[m.RuleSpec] = []
+        seen: dict[str, ast.Node] = {}
         for rule in rules:
             self._once(seen, rule.name.name, rule, f"rule '{rule.name.name}'", rule.name)
             self.spans.setdefault(f"rule {rule.name.name}", rule.name.span)
@@ -463,7 +466,8 @@ class _MissionCompiler:
     # --- fault schedules ----------------------------------------------------------------
 
     def _schedules(self, tree, decl) -> tuple[m.FaultSchedule, ...]:
-        out, seen = [], {}
+        out: list[m.FaultSchedule] = []
+        seen: dict[str, ast.Node] = {}
         for sched in tree.declarations:
             if not isinstance(sched, ast.FaultSchedule):
                 continue
@@ -481,7 +485,8 @@ class _MissionCompiler:
                 self.checker.error(
                     "W-UNUSED", sched.name, f"fault schedule '{sched.name.name}' has no fault"
                 )
-            faults, names = [], {}
+            faults: list[m.FaultSpec] = []
+            names: dict[str, ast.Node] = {}
             for fault in sched.faults:
                 self._once(names, fault.name.name, fault, f"fault '{fault.name.name}'", fault.name)
                 spec = self._fault(fault)
@@ -526,7 +531,7 @@ class _MissionCompiler:
             duration = None
         formula = v.get(ACTIVE, (None, None))[0]
         activation = self.formulas.formula(formula) if formula is not None else None
-        if None in (severity, duration, activation) or self.checker.failed:
+        if severity is None or duration is None or activation is None or self.checker.failed:
             return None
         return m.FaultSpec(
             fault.name.name,

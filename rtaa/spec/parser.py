@@ -406,7 +406,8 @@ def _describe_expected(parser: Lark, expected: set[str]) -> str:
 def _syntax_diagnostic(err: UnexpectedInput, text: str, file: str) -> Diagnostic:
     parser = _parser()
     if isinstance(err, UnexpectedCharacters):
-        c = text[err.pos_in_stream] if err.pos_in_stream < len(text) else ""
+        pos = err.pos_in_stream or 0
+        c = text[pos] if pos < len(text) else ""
         span = _point(file, err.line, err.column)
         if c == "=":
             return Diagnostic("E-SYNTAX", span, "'=' is not an operator", "use '==' to compare")
