@@ -1,4 +1,4 @@
-"""The `rtaa` command line: check, fmt, graph (and run, bench as they land).
+"""The `rtaa` command line: check, fmt, graph, run (and bench as it lands).
 
 Exit codes, for every command: 0 success (warnings allowed), 1 the input has
 errors (or, for ``fmt --check``, would be reformatted), 2 usage error or an
@@ -9,18 +9,20 @@ for an internal error.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import CheckResult, check_file
-from rtaa.spec.diagnostics import SpecError, render
+from rtaa.spec.diagnostics import SpecError, did_you_mean, render
 from rtaa.spec.dot import to_dot
 from rtaa.spec.feasibility import Progress, lower_bound
 from rtaa.spec.format import format_text
@@ -152,6 +154,143 @@ def graph(
         typer.echo(dot)
     else:
         _write_atomically(output, dot)
+
+
+@app.command()
+def run(
+    file: Annotated[Path, typer.Argument(help="A .mission file.", show_default=False)],
+    faults: Annotated[
+        str, typer.Option("--faults", help="A fault schedule of the file, or 'none'.")
+    ] = "none",
+    seed: Annotated[int, typer.Option("--seed", help="Episode seed (traffic, fault timing).")] = 0,
+    steps: Annotated[
+        int | None,
+        typer.Option("--steps", help="Decision steps [default: until the episode ends, ≤ 60]."),
+    ] = None,
+    monitor: Annotated[str, typer.Option("--monitor", help="A registered monitor.")] = "none",
+    horizon: Annotated[
+        int | None, typer.Option("--horizon", help="Override the monitor horizon H.")
+    ] = None,
+    trace: Annotated[
+        Path | None, typer.Option("--trace", help="Write one JSON line per decision here.")
+    ] = None,
+    video: Annotated[
+        Path | None, typer.Option("--video", help="Record the episode as .gif (or .mp4).")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+) -> None:
+    """Run one episode: planner, fault injection, monitor; print the verdict.
+
+    Exits 0 when the episode ran (whatever its outcome), 1 when the file has
+    errors, 2 for an unreadable file, an unknown schedule or monitor, or bad
+    options.
+    """
+    # The simulator stack (highway-env, pygame) is imported here, not at the top,
+    # so that check, fmt and graph start in a fraction of the time.
+    from rtaa.sim import runner as sim
+
+    result = check_file(file)
+    if result.mission is None or not result.ok:
+        typer.echo(render(result.diagnostics, result.source), err=True)
+        raise typer.Exit(_exit_code([result]) or EXIT_ERRORS)
+    mission = result.mission
+    schedules = [s.name for s in mission.schedules]
+    if faults != "none" and faults not in schedules:
+        _usage(_unknown("fault schedule", faults, schedules, f"in {file}", extra="none"))
+    monitors = sim.available_monitors()
+    if monitor not in monitors:
+        _usage(_unknown("monitor", monitor, monitors, "registered"))
+    for name, value in (("--steps", steps), ("--horizon", horizon)):
+        if value is not None and value < 1:
+            _usage(f"{name} must be at least 1, found {value}")
+    if video is not None:
+        problem = _video_problem(video)
+        if problem:
+            _usage(problem)
+    settings = sim.RunSettings(
+        schedule=None if faults == "none" else faults,
+        seed=seed, steps=steps, monitor=monitor, horizon=horizon,
+    )  # fmt: skip
+    if video is not None:
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless frames
+    episode = sim.Episode(mission, settings, render=video is not None)
+    outcome = _run_episode(episode, trace, video, quiet)
+    label = f"{mission.name} [faults {faults}, seed {seed}, monitor {monitor}]"
+    typer.echo(f"{label}: {outcome.verdict()}")
+
+
+def _unknown(kind: str, name: str, known: Sequence[str], where: str, extra: str = "") -> str:
+    choices = [*known, extra] if extra else list(known)
+    hint = did_you_mean(name, choices)
+    listed = ", ".join(choices) or "none"
+    return f"no {kind} named {name!r} {where}" + (f"; {hint}" if hint else "") + f" ({listed})"
+
+
+def _video_problem(path: Path) -> str | None:
+    """Why `path` cannot be written as a video here, or None."""
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        return None
+    if suffix == ".mp4":
+        if importlib.util.find_spec("imageio_ffmpeg") is None:
+            return (
+                "writing .mp4 needs imageio's ffmpeg plugin, which is not installed "
+                "(pip install imageio-ffmpeg); write a .gif instead"
+            )
+        return None
+    return f"--video must end in .gif or .mp4, found {path.name!r}"
+
+
+def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bool) -> Any:
+    """Drive `episode` with a progress bar, writing the trace line by line and the video."""
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from rtaa.sim.trace import TraceWriter
+
+    frames: list[Any] = []
+    console = Console(stderr=True)
+    try:
+        writer = TraceWriter(trace) if trace is not None else None
+    except OSError as err:
+        _usage(f"cannot write the trace {trace}: {err.strerror or err}")
+    with Progress(console=console, transient=True, disable=quiet or not console.is_terminal) as bar:
+        task = bar.add_task("running", total=episode.limit)
+
+        def on_step(record: Any) -> None:
+            if writer is not None:
+                writer.write(record)
+            if video is not None:
+                frames.append(episode.render())
+            bar.advance(task)
+
+        def on_start() -> None:
+            if video is not None:
+                frames.append(episode.render())  # the start, before the first decision
+
+        try:
+            outcome = episode.run(on_step, on_start=on_start)
+        finally:
+            if writer is not None:
+                writer.close()
+    if video is not None:
+        _write_video(video, frames, fps=float(episode.world.metadata.get("render_fps", 2)))
+    return outcome
+
+
+def _write_video(path: Path, frames: list[Any], fps: float) -> None:
+    import imageio.v2 as imageio_v2
+    import imageio.v3 as iio
+    import numpy as np
+
+    stack = np.stack(frames)
+    try:
+        if path.suffix.lower() == ".gif":
+            iio.imwrite(path, stack, extension=".gif", duration=1000.0 / fps, loop=0)
+        else:
+            imageio_v2.mimwrite(path, list(stack), format="FFMPEG", fps=fps)
+    except OSError as err:
+        _usage(f"cannot write the video {path}: {err.strerror or err}")
 
 
 def _write_atomically(path: Path, text: str) -> None:

@@ -1,0 +1,264 @@
+"""One episode: world + planner + fault injection + optional monitor → trace records.
+
+The pipeline of a decision is the paper's: the planner turns the world state
+into u_nom; `FaultInjector` may corrupt it; `MonitorShield` asks the monitor
+and executes its decision (u_nom, or the fallback's command); the world holds
+that command for one decision period. Both stages are gymnasium wrappers
+around `MissionEnv`, each changing only the command, so an `Episode` only
+plans and steps. Used by ``rtaa run`` and by the benches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import pkgutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, cast
+
+import gymnasium
+import numpy as np
+
+from rtaa.model.command import Command
+from rtaa.monitor.admissible import platform_values
+from rtaa.monitor.base import MONITORS, Decision, Monitor, make_monitor
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.reachable import ReachableSets
+from rtaa.sim.env import MissionEnv
+from rtaa.sim.faults import FaultInjector, FaultStep
+from rtaa.sim.planner import PLANNERS
+from rtaa.sim.trace import StepRecord
+from rtaa.spec.mission import FaultSchedule, Mission
+
+__all__ = [
+    "DEFAULT_STEPS",
+    "NO_MONITOR",
+    "Episode",
+    "EpisodeResult",
+    "MonitorShield",
+    "RunSettings",
+    "available_monitors",
+    "run_episode",
+]
+
+DEFAULT_STEPS = 60
+"""Decision steps of an episode when none are given (it may end earlier)."""
+
+NO_MONITOR = "none"
+"""The monitor name that runs without one when no monitor registers it."""
+
+
+def available_monitors() -> tuple[str, ...]:
+    """Names of every registered monitor (importing `rtaa.monitor`'s modules registers them)."""
+    package = importlib.import_module("rtaa.monitor")
+    for module in pkgutil.iter_modules(package.__path__):
+        importlib.import_module(f"rtaa.monitor.{module.name}")
+    return tuple(sorted({*MONITORS, NO_MONITOR}))
+
+
+def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
+    # `MissionEnv.world_state` returns the fields of `MonitorInput` (the type it
+    # is moving to); monitors and fault models read those fields only.
+    return cast(MonitorInput, env.unwrapped.world_state())  # type: ignore[attr-defined]
+
+
+class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
+    """Runs each command past `monitor` and executes its decision; ``info["decision"]``."""
+
+    def __init__(self, env: gymnasium.Env[Any, Any], monitor: Monitor) -> None:
+        gymnasium.utils.RecordConstructorArgs.__init__(self, monitor=monitor.name)
+        gymnasium.ActionWrapper.__init__(self, env)
+        self.monitor = monitor
+        self.last: Decision | None = None
+        """The decision of the last step."""
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        """Reset the env and the monitor."""
+        self.monitor.reset()
+        self.last = None
+        return self.env.reset(seed=seed, options=options)
+
+    def action(self, action: Any) -> Command:
+        """The command the monitor lets through (or its fallback's)."""
+        command = self.env.unwrapped.action_type.to_command(action)  # type: ignore[attr-defined]
+        self.last = self.monitor.decide(_world_state(self.env), command)
+        return self.last.command
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        """Step with the decided command; ``info["decision"]`` is the `Decision`."""
+        obs, reward, terminated, truncated, info = super().step(action)
+        info["decision"] = self.last
+        return obs, reward, terminated, truncated, info
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What to run a mission with (everything but the mission itself)."""
+
+    schedule: str | FaultSchedule | None = None
+    """Fault schedule (name in the mission, or one built by hand); None: no faults."""
+    seed: int = 0
+    """Episode seed: traffic and randomized fault activation."""
+    steps: int | None = None
+    """Most decision steps; None: until the episode ends, at most `DEFAULT_STEPS`."""
+    monitor: str = NO_MONITOR
+    """A registered monitor's name."""
+    horizon: int | None = None
+    """Overrides the mission's monitor horizon H; None: the spec's."""
+    planner: str = "rule"
+    """A registered planner's name (`rtaa.sim.planner.PLANNERS`)."""
+    activation_delay: tuple[float, float] | None = None
+    """Randomized fault onset, s after the activation formula first holds; None: at once."""
+
+    def __post_init__(self) -> None:
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"steps must be ≥ 1, found {self.steps}")
+        if self.horizon is not None and self.horizon < 1:
+            raise ValueError(f"horizon must be ≥ 1, found {self.horizon}")
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """How an episode ended and what the runtime assurance did on the way."""
+
+    records: tuple[StepRecord, ...]
+    cause: str | None
+    """Why it ended ("success", "missed checkpoint", ...); None: stopped at the step limit."""
+
+    @property
+    def success(self) -> bool:
+        """The mission was completed."""
+        return self.cause == "success"
+
+    @property
+    def steps(self) -> int:
+        """Decisions taken."""
+        return len(self.records)
+
+    @property
+    def rejections(self) -> int:
+        """Decisions where the monitor rejected the command."""
+        return sum(r.rejected for r in self.records)
+
+    @property
+    def fallbacks(self) -> int:
+        """Decisions where a fallback command was executed instead."""
+        return sum(r.fallback for r in self.records)
+
+    @property
+    def fault_steps(self) -> int:
+        """Decisions with at least one fault active."""
+        return sum(bool(r.faults) for r in self.records)
+
+    @property
+    def detections(self) -> int:
+        """Rejections while a fault was active."""
+        return sum(r.rejected and bool(r.faults) for r in self.records)
+
+    def verdict(self) -> str:
+        """One line: the outcome with its cause, and the counts."""
+        if self.cause is None:
+            outcome = f"STOPPED after {self.steps} steps (mission unfinished)"
+        elif self.success:
+            outcome = f"SUCCESS after {self.steps} steps"
+        else:
+            outcome = f"FAILED ({self.cause}) after {self.steps} steps"
+        return (
+            f"{outcome}; rejections {self.rejections}, fallbacks {self.fallbacks}, "
+            f"fault-active steps {self.fault_steps}, detections {self.detections}"
+        )
+
+
+class Episode:
+    """The wrapped world, its planner and its monitor for one run of a mission."""
+
+    def __init__(self, mission: Mission, settings: RunSettings, *, render: bool = False) -> None:
+        """Raises KeyError for an unknown schedule, monitor or planner name."""
+        self.mission = mission
+        self.settings = settings
+        self.world = MissionEnv(mission, render_mode="rgb_array" if render else None)
+        env: gymnasium.Env[Any, Any] = self.world
+        monitor = self._monitor()
+        if monitor is not None:
+            env = MonitorShield(env, monitor)
+        self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
+        self.planner = PLANNERS[settings.planner](mission)
+        self.limit = settings.steps if settings.steps is not None else DEFAULT_STEPS
+
+    def _monitor(self) -> Monitor | None:
+        name, horizon = self.settings.monitor, self.settings.horizon
+        if name not in available_monitors():
+            raise KeyError(f"no monitor named {name!r}")
+        if name == NO_MONITOR and name not in MONITORS:
+            return None
+        mission = self.mission
+        if horizon is not None:  # the monitor alone looks H steps ahead; the world is unchanged
+            mission = dataclasses.replace(
+                mission, monitor=dataclasses.replace(mission.monitor, horizon=horizon)
+            )
+        return make_monitor(name, mission)
+
+    def render(self) -> np.ndarray:
+        """The current frame (needs ``render=True``)."""
+        frame = self.world.render()
+        if frame is None:
+            raise RuntimeError("Episode was built without render=True")
+        return frame
+
+    def run(
+        self,
+        on_step: Callable[[StepRecord], None] | None = None,
+        *,
+        on_start: Callable[[], None] | None = None,
+    ) -> EpisodeResult:
+        """Reset with the seed and drive until the episode ends or the step limit;
+        `on_start` is called after the reset, `on_step` after every decision."""
+        self.env.reset(seed=self.settings.seed)
+        self.planner.reset()
+        if on_start is not None:
+            on_start()
+        records: list[StepRecord] = []
+        cause: str | None = None
+        for step in range(self.limit):
+            record = self._step(step)
+            records.append(record)
+            if on_step is not None:
+                on_step(record)
+            if record.cause is not None:
+                cause = record.cause
+                break
+        return EpisodeResult(tuple(records), cause)
+
+    def _step(self, step: int) -> StepRecord:
+        raw = self.world.world_state()
+        nominal = self.planner.plan(raw)
+        state = cast(MonitorInput, raw)  # the same fields; see `_world_state`
+        margins = platform_values(
+            self.mission, state.x, state.y, state.speed, state.target_lane,
+            ReachableSets.exact(state.others),
+        )  # fmt: skip
+        _, _, _, _, info = self.env.step(nominal)
+        fault: FaultStep = info["fault"]
+        decision: Decision | None = info.get("decision")
+        return StepRecord(
+            step=step,
+            time=state.time,
+            ego=(state.x, state.y, state.heading, state.speed, state.lane),
+            nominal=nominal,
+            faults=fault.active,
+            faulty=fault.faulty,
+            decision=decision,
+            executed=decision.command if decision is not None else fault.faulty,
+            gap=float(margins.gap[0]),
+            ttc=float(margins.ttc[0]),
+            road_margin=float(margins.road_margin[0]),
+            visited=tuple(info["visited"]),
+            violations=tuple(info["violations"]),
+            cause=info["cause"],
+        )
+
+
+def run_episode(mission: Mission, settings: RunSettings) -> EpisodeResult:
+    """Run one episode of `mission` with `settings` (no rendering)."""
+    return Episode(mission, settings).run()
