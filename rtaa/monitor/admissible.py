@@ -1,0 +1,315 @@
+"""The admissible region A = S_p ∩ S_m, checked one state at a time.
+
+These are the definitions every monitor, fallback and the ground-truth oracle
+share, written plainly in numpy and Python. The successor-safe monitor's hot
+path (`rtaa.monitor.kernel`) computes the same quantities in compiled CasADi,
+and the tests hold the two to each other.
+
+**S_p** (`platform_violation`): gap ≥ d, TTC ≥ τ, road margin ≥ m, as
+docs/language.md defines them. The other vehicles are given either exactly
+(`OtherVehicles`: a real state) or as reachable sets (`ReachableSets`: a
+predicted one). For sets, each quantity is its worst case over every position
+the others could occupy:
+
+- gap: the distance from the ego's footprint to the nearest point of each
+  vehicle's box, grown by the footprint — exactly the gap of the definition
+  when the boxes are points;
+- TTC: the definition takes the *nearest* vehicle ahead in the ego's lane band
+  (and the target lane's during a lane change). Vehicle j can be that one when
+  it can count (its box meets a band), can be ahead, and can be nearer than
+  every vehicle that surely counts and is surely ahead; its worst TTC is then
+  (max(x_low, x_ego) − x_ego − length) / (v_ego − v_low) when closing. The worst
+  over all such j is the worst TTC; with point boxes it is the definition's TTC
+  (on an exact tie between two nearest vehicles it takes the smaller of theirs);
+- road margin depends on the ego alone.
+
+**S_m** (`mission_violation`): no component of the mission automaton is in a
+rejecting location at z, and the feasibility lower bound
+(`rtaa.spec.feasibility`) from (x, z) fits the budget and the deadlines, with
+the remaining checkpoints those the automaton has not visited.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from rtaa.model.platform import lane_index, road_margin
+from rtaa.monitor.base import Violation
+from rtaa.monitor.inputs import MonitorInput, OtherVehicles
+from rtaa.monitor.reachable import ReachableSets
+from rtaa.spec.automaton import MissionAutomaton, MissionState
+from rtaa.spec.feasibility import FeasibilityBound, Progress
+from rtaa.spec.formula import AtRegion, Overlaps, Sample
+from rtaa.spec.mission import Mission
+from rtaa.spec.predicates import GOAL_REACHED, VISITED, at_checkpoint, at_goal, in_restricted
+
+__all__ = [
+    "PLATFORM_PREDICATES",
+    "MissionAdmissibility",
+    "PlatformValues",
+    "current_sample",
+    "mission_violation",
+    "platform_values",
+    "platform_violation",
+    "region_atoms",
+]
+
+Array = npt.NDArray[np.float64]
+
+PLATFORM_PREDICATES = ("gap", "ttc", "road_margin")
+"""The S_p predicates, in the order a violation at one instant is reported."""
+
+
+# --- S_p ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlatformValues:
+    """Worst-case S_p quantities of the ego at K instants, each of shape (K,)."""
+
+    gap: Array
+    """m."""
+    ttc: Array
+    """s; inf when no vehicle ahead can be closed on."""
+    road_margin: Array
+    """m; negative when off road."""
+
+    def margins(self, mission: Mission) -> Array:
+        """value − limit per predicate (rows in `PLATFORM_PREDICATES` order), shape (3, K)."""
+        limits = mission.platform
+        return np.stack([
+            self.gap - limits.gap, self.ttc - limits.ttc, self.road_margin - limits.road_margin,
+        ])
+
+
+def _interval_distance(point: Array, low: Array, high: Array) -> Array:
+    """Distance from `point` to the interval [low, high] (0 inside)."""
+    return np.maximum(np.maximum(low - point, point - high), 0.0)
+
+
+def _worst_ttc(
+    ex: Array, ev: Array, lane: Array, target: Array, sets: ReachableSets, mission: Mission
+) -> Array:
+    car, w = mission.vehicle, mission.road.lane_width
+    reach = w / 2 + car.width / 2
+    bands = (lane * w, target * w)
+    counts = np.zeros(sets.y_low.shape, dtype=bool)
+    inside = np.zeros(sets.y_low.shape, dtype=bool)
+    for centre in bands:
+        counts |= _interval_distance(centre, sets.y_low, sets.y_high) < reach
+        inside |= (sets.y_low > centre - reach) & (sets.y_high < centre + reach)
+    # Vehicles that count and are ahead whatever they do bound how near the others can be.
+    sure = inside & (sets.x_low > ex)
+    sure_x = np.where(sure, sets.x_high, np.inf)
+    if sure_x.shape[-1] >= 2:
+        two = np.partition(sure_x, 1, axis=-1)
+        first, second = two[..., :1], two[..., 1:2]
+    else:
+        first, second = sure_x, np.full(sure_x.shape, np.inf)
+    nearest_other = np.where(sure_x == first, second, first)
+    x_near = np.maximum(sets.x_low, ex)
+    can = counts & (sets.x_high > ex) & (x_near <= nearest_other)
+    closing = ev - sets.speed_low
+    with np.errstate(divide="ignore", invalid="ignore"):
+        times = np.maximum(x_near - ex - car.length, 0.0) / closing
+    times = np.where(can & (closing > 0), times, np.inf)
+    return np.min(times, axis=-1, initial=np.inf)
+
+
+def platform_values(
+    mission: Mission,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    speed: npt.ArrayLike,
+    target_lane: npt.ArrayLike,
+    sets: ReachableSets,
+) -> PlatformValues:
+    """Worst-case S_p quantities of the ego at (x, y, speed)[k] against `sets` at instant k.
+
+    `target_lane` is the lane of the command held (a scalar or one per instant);
+    the ego's lane is the one whose centre is nearest to y.
+    """
+    road, car = mission.road, mission.vehicle
+    ey = np.atleast_1d(np.asarray(y, dtype=float))
+    ex = np.atleast_1d(np.asarray(x, dtype=float))[:, None]
+    ev = np.atleast_1d(np.asarray(speed, dtype=float))[:, None]
+    lane = lane_index(ey, road.lane_width, road.lanes).astype(float)[:, None]
+    target = np.broadcast_to(np.asarray(target_lane, dtype=float), ey.shape)[:, None]
+    dx = np.maximum(_interval_distance(ex, sets.x_low, sets.x_high) - car.length, 0.0)
+    dy = np.maximum(_interval_distance(ey[:, None], sets.y_low, sets.y_high) - car.width, 0.0)
+    gap = np.min(np.hypot(dx, dy), axis=-1, initial=np.inf)
+    ttc = _worst_ttc(ex, ev, lane, target, sets, mission)
+    return PlatformValues(gap, ttc, road_margin(ey, car.width, road.lane_width, road.lanes))
+
+
+def platform_violation(
+    mission: Mission,
+    x: float,
+    y: float,
+    speed: float,
+    target_lane: int,
+    others: OtherVehicles | ReachableSets,
+    step: int = 0,
+) -> Violation | None:
+    """The first S_p predicate the ego at (x, y, speed) violates, or None when in S_p.
+
+    `others` are the other vehicles exactly (a real state) or their reachable
+    sets at this instant (K = 1); `step` is the k recorded in the violation.
+    A NaN anywhere counts as a violation (its margin is NaN).
+    """
+    sets = others if isinstance(others, ReachableSets) else ReachableSets.exact(others)
+    margins = platform_values(mission, x, y, speed, target_lane, sets).margins(mission)[:, 0]
+    for name, margin in zip(PLATFORM_PREDICATES, margins.tolist(), strict=True):
+        if not margin >= 0:
+            return Violation(name, "S_p", step, margin)
+    return None
+
+
+# --- S_m ------------------------------------------------------------------------
+
+
+def region_atoms(mission: Mission) -> tuple[AtRegion | Overlaps, ...]:
+    """The region atoms of the mission: ``at`` every checkpoint and the goal, ``in``
+    every restricted region — every place whose entry changes the automaton."""
+    atoms: list[AtRegion | Overlaps] = [at_checkpoint(c) for c in mission.checkpoints]
+    atoms.append(at_goal(mission.goal, mission.road))
+    atoms += [in_restricted(r, mission.road, mission.vehicle) for r in mission.restricted]
+    return tuple(atoms)
+
+
+def _predicate_of(component: str) -> str:
+    # Violation names: a rejected checkpoint component means the checkpoint is missed.
+    return f"{component} missed" if component.startswith("checkpoint ") else component
+
+
+class MissionAdmissibility:
+    """S_m of one mission: its automaton's rejecting locations and the feasibility bound.
+
+    Built once per mission; `violation` is the check the monitor makes at every
+    predicted successor and the oracle at every real state.
+    """
+
+    def __init__(self, mission: Mission) -> None:
+        self.mission = mission
+        self.automaton = MissionAutomaton.from_mission(mission)
+        """The mission automaton ẑ is a state of."""
+        self.bound = FeasibilityBound.from_mission(mission)
+        """The feasibility lower bound, precomputed."""
+        self._names = tuple(c.name for c in mission.checkpoints)
+        self._last: tuple[MissionState, tuple[str, ...], bool] | None = None
+
+    def remaining(self, state: MissionState) -> tuple[str, ...]:
+        """Checkpoints not yet visited at `state`, in declaration order."""
+        return self._facts(state)[0]
+
+    def _facts(self, state: MissionState) -> tuple[tuple[str, ...], bool]:
+        # automaton.step returns the very same object when nothing moves, so along a
+        # prediction this cache almost always hits by identity.
+        last = self._last
+        if last is not None and last[0] is state:
+            return last[1], last[2]
+        visited = self.automaton.visited(state)
+        remaining = tuple(n for n in self._names if n not in visited)
+        rejecting = self.automaton.is_rejecting(state)
+        self._last = (state, remaining, rejecting)
+        return remaining, rejecting
+
+    def progress(self, state: MissionState, sample: Sample) -> Progress:
+        """The feasibility bound's view of (x, z): where the vehicle is and what is left."""
+        return Progress(
+            sample.position, sample.lane, sample.speed, sample.time, sample.fuel,
+            self.remaining(state), sample.y,
+        )
+
+    def violation(self, state: MissionState, sample: Sample, step: int = 0) -> Violation | None:
+        """Why (x, z) ∉ S_m — a rejecting component, else the tightest broken
+        obligation of the feasibility bound — or None when (x, z) ∈ S_m.
+
+        `sample` is x as the mission sees it (position, lane, y, speed, time, fuel).
+        """
+        remaining, rejecting = self._facts(state)
+        if rejecting:
+            component = self.automaton.violations(state)[0]
+            return Violation(_predicate_of(component), "S_m", step, -math.inf)
+        progress = Progress(
+            sample.position, sample.lane, sample.speed, sample.time, sample.fuel, remaining,
+            sample.y,
+        )
+        if self.bound.is_feasible(progress):
+            return None
+        broken = [o for o in self.bound.obligations(progress) if not o.margin >= 0]
+        if not broken:  # a NaN the bound refused without naming an obligation
+            return Violation("feasibility", "S_m", step, math.nan)
+        worst = min(broken, key=lambda o: o.margin if not math.isnan(o.margin) else -math.inf)
+        return Violation(f"feasibility {worst.subject}", "S_m", step, worst.margin)
+
+    def restored(self, visited: frozenset[str], goal_reached: bool) -> MissionState | None:
+        """z rebuilt from what an observation keeps (visited checkpoints, goal reached),
+        or None when the mission has rules, whose history cannot be rebuilt.
+
+        Without rules this loses nothing S_m needs: a checkpoint already missed
+        or a budget already exceeded is rejected again by the first sample read
+        (position or time is still past it), an order already broken is found
+        by the feasibility bound, and a restricted entry ends the episode.
+        """
+        locations = []
+        for component in self.automaton.components:
+            kind = component.kind
+            if kind == "rule":
+                return None
+            if kind == "checkpoint":
+                name = component.name.removeprefix("checkpoint ")
+                locations.append(VISITED if name in visited else 0)
+            elif kind == "order":
+                done = 0
+                while done < len(self.mission.order) and self.mission.order[done] in visited:
+                    done += 1
+                locations.append(done)
+            elif kind == "goal":
+                locations.append(GOAL_REACHED if goal_reached else 0)
+            else:
+                locations.append(0)
+        return MissionState(tuple(locations), (0.0,) * len(locations))
+
+    def state_of(self, inp: MonitorInput) -> MissionState | None:
+        """z_t of `inp`: its automaton state, or one restored from `visited` (None
+        when neither is possible: a foreign state, or rules with no state given)."""
+        state = inp.mission_state
+        if state is None:
+            return self.restored(inp.visited, inp.goal_reached)
+        if not isinstance(state, MissionState):
+            return None
+        if len(state.locations) != len(self.automaton.components):
+            return None
+        return state
+
+
+def current_sample(mission: Mission, inp: MonitorInput) -> Sample:
+    """The mission's view of the current state of `inp` (gap and TTC exact)."""
+    road = mission.road
+    lane = int(lane_index(inp.y, road.lane_width, road.lanes))
+    values = platform_values(
+        mission, inp.x, inp.y, inp.speed, inp.target_lane, ReachableSets.exact(inp.others)
+    )
+    return Sample(
+        time=inp.time, position=inp.x, lane=lane, y=inp.y, speed=inp.speed,
+        gap=float(values.gap[0]), ttc=float(values.ttc[0]), fuel=inp.fuel,
+    )
+
+
+_checks: tuple[Mission, MissionAdmissibility] | None = None
+
+
+def mission_violation(
+    mission: Mission, state: MissionState, sample: Sample, step: int = 0
+) -> Violation | None:
+    """Why (x, z) ∉ S_m, or None (see `MissionAdmissibility.violation`); x is `sample`,
+    z the automaton `state`. Keeps the last mission's automaton and bound."""
+    global _checks
+    if _checks is None or _checks[0] is not mission:
+        _checks = (mission, MissionAdmissibility(mission))
+    return _checks[1].violation(state, sample, step)

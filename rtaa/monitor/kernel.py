@@ -1,0 +1,387 @@
+"""The successor-safe monitor's hot path: one compiled CasADi Function on buffers.
+
+`AdmissibilityKernel` evaluates, for one command held over the horizon:
+
+1. every simulation frame of the ego's prediction — the shared model's `frame`
+   Function (`rtaa.model.VehicleModel`) accumulated over H·F frames, so the
+   decision-instant successors x̂_{t+k} are its frames kF − 1;
+2. S_p at each successor against the other vehicles' reachable sets, for all
+   vehicles and all k at once: the worst-case gap, TTC and road margin, and
+   the first k with a violated predicate (the same definitions as
+   `rtaa.monitor.admissible` / `rtaa.monitor.reachable`, which the tests hold
+   this to);
+3. for each region atom of the mission (``at`` checkpoint / goal, ``in``
+   restricted region), the first frame strictly between two successors at
+   which the ego enters it. Stepping the automaton at decision instants alone
+   would jump over a checkpoint stretch or a restricted corner shorter than a
+   period's travel; the monitor also steps it on these frames;
+4. a checksum that is not finite when some input is not finite.
+
+The mission's geometry and limits are a parameter vector, not constants, so
+one compiled Function serves every mission with the same structure: the cache
+key is (model configuration, H, vehicle slots, region slots). Vehicles are
+padded to a multiple of `SLOT_BLOCK` with parked vehicles far ahead, regions
+with empty ones.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import numpy.typing as npt
+
+from rtaa.model.bicycle import BicycleParams
+from rtaa.model.fuel import FuelModel
+from rtaa.model.vehicle import ModelConfig, VehicleModel
+from rtaa.monitor.admissible import region_atoms
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.reachable import TrafficBounds
+from rtaa.spec.formula import AtRegion
+from rtaa.spec.mission import Mission
+
+__all__ = [
+    "SLOT_BLOCK",
+    "STEP_EVENT",
+    "STEP_GAP",
+    "STEP_LANE",
+    "STEP_ROAD_MARGIN",
+    "STEP_TTC",
+    "AdmissibilityKernel",
+    "model_config",
+    "shared_model",
+]
+
+SLOT_BLOCK = 8
+"""Vehicle slots come in blocks of this many (fewer compiled variants)."""
+
+# Columns of `AdmissibilityKernel.steps`, one row per successor k = 1..H.
+STEP_GAP, STEP_TTC, STEP_ROAD_MARGIN, STEP_LANE, STEP_EVENT = range(5)
+
+_PARKED = 1e9
+"""x of an empty vehicle slot, m: far enough ahead to never matter."""
+
+# Parameter vector: scalars, then 6 numbers per region slot.
+(_LENGTH, _WIDTH, _LANE_WIDTH, _LANES, _GAP, _TTC, _MARGIN, _LIMIT,
+ _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET) = range(12)
+_SCALARS = 12
+_REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
+_AT, _OVERLAPS = 0.0, 1.0
+# Optimisation level of the generated C (-O1 builds twice as fast as -O2 here
+# for the same evaluation time, as for the model's own prediction).
+_COMPILER_FLAGS = ["-O1"]
+
+
+def model_config(mission: Mission) -> ModelConfig:
+    """The vehicle model of `mission`'s world: its frame rate, decision period, lane
+    width, vehicle length and fuel constants."""
+    car = mission.vehicle
+    return ModelConfig.from_simulation(
+        mission.simulation.frequency,
+        mission.monitor.step,
+        lane_width=mission.road.lane_width,
+        bicycle=BicycleParams(length=car.length),
+        fuel=FuelModel(car.fuel_idle, car.fuel_per_metre, car.fuel_drag, car.fuel_accel),
+    )
+
+
+_MODELS: dict[ModelConfig, VehicleModel] = {}
+
+
+def shared_model(config: ModelConfig) -> VehicleModel:
+    """One `VehicleModel` per configuration, built on first request."""
+    model = _MODELS.get(config)
+    if model is None:
+        model = _MODELS[config] = VehicleModel(config)
+    return model
+
+
+def _interval_distance(point: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
+    return ca.fmax(ca.fmax(low - point, point - high), 0)
+
+
+def _lane_of(y: ca.SX, lane_width: ca.SX, lanes: ca.SX) -> ca.SX:
+    # rtaa.model.platform.lane_index: nearest centre, a tie to the lower index.
+    return ca.fmin(ca.fmax(ca.ceil(y / lane_width - 0.5), 0), lanes - 1)
+
+
+def _platform_step(slots: int) -> ca.Function:
+    """S_p at one successor: (successor[5], tau, target lane, others[slots×5], params)
+    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin)]."""
+    successor = ca.SX.sym("successor", 5)
+    tau = ca.SX.sym("tau")
+    target = ca.SX.sym("target")
+    others = ca.SX.sym("others", slots, 5)
+    params = ca.SX.sym("params", _SCALARS)
+    p = [params[i] for i in range(_SCALARS)]
+    length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
+    brake, accel = p[_BRAKE], p[_ACCEL]
+    ex, ey, ev = successor[0], successor[1], successor[3]
+
+    # The reachable sets (rtaa.monitor.reachable), one entry per vehicle.
+    ox, oy = others[:, 0], others[:, 1]
+    v = ca.fmax(others[:, 2], 0)
+    cap = ca.fmax(v, p[_LIMIT])
+    x_low = ox + ca.if_else(tau < v / brake, v * tau - 0.5 * brake * tau**2, v**2 / (2 * brake))
+    x_high = ox + ca.if_else(
+        tau < (cap - v) / accel,
+        v * tau + 0.5 * accel * tau**2,
+        cap * tau - (cap - v) ** 2 / (2 * accel),
+    )
+    reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tau
+    y_low, y_high = oy - reach, oy + reach
+    speed_low = ca.fmax(v - brake * tau, 0)
+
+    # The worst cases (rtaa.monitor.admissible).
+    dx = ca.fmax(_interval_distance(ex, x_low, x_high) - length, 0)
+    dy = ca.fmax(_interval_distance(ey, y_low, y_high) - width, 0)
+    gap = ca.sqrt(ca.mmin(dx**2 + dy**2))
+    lane = _lane_of(ey, lane_w, lanes)
+    band_reach = lane_w / 2 + width / 2
+    # Bands of the ego's lane and of the target lane (the same band when not changing).
+    counts, inside = ca.SX.zeros(slots), ca.SX.zeros(slots)
+    for centre in (lane * lane_w, target * lane_w):
+        counts = ca.logic_or(counts, _interval_distance(centre, y_low, y_high) < band_reach)
+        inside = ca.logic_or(
+            inside, ca.logic_and(y_low > centre - band_reach, y_high < centre + band_reach)
+        )
+    sure_x = ca.if_else(ca.logic_and(inside, x_low > ex), x_high, math.inf)
+    first = ca.mmin(sure_x)
+    second = ca.mmin(ca.if_else(sure_x > first, sure_x, math.inf))
+    second = ca.if_else(ca.sum1(sure_x == first) >= 2, first, second)
+    nearest_other = ca.if_else(sure_x == first, second, first)
+    x_near = ca.fmax(x_low, ex)
+    can = ca.logic_and(ca.logic_and(counts, x_high > ex), x_near <= nearest_other)
+    closing = ev - speed_low
+    times = ca.if_else(
+        ca.logic_and(can, closing > 0), ca.fmax(x_near - ex - length, 0) / closing, math.inf
+    )
+    ttc = ca.mmin(times)
+    edge = lane_w / 2 - width / 2
+    margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
+    # "not (value >= limit)", so that a NaN counts as violated.
+    code = ca.if_else(
+        ca.logic_not(gap >= p[_GAP]), 1,
+        ca.if_else(ca.logic_not(ttc >= p[_TTC]), 2,
+                   ca.if_else(ca.logic_not(margin >= p[_MARGIN]), 3, 0)),
+    )
+    return ca.Function(
+        "platform_step", [successor, tau, target, others, params],
+        [ca.vertcat(gap, ttc, margin, lane, code)],
+    )
+
+
+def _entries(frames_per_step: int, regions: int) -> ca.Function:
+    """Region entries in one period: (previous state[5], frames[5×F], params) →
+    (first entry frame per region [regions], earliest of them); F − 1 ... F means none."""
+    previous = ca.SX.sym("previous", 5)
+    frames = ca.SX.sym("frames", 5, frames_per_step)
+    params = ca.SX.sym("params", _SCALARS + _REGION * regions)
+    lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
+    states = [previous] + [frames[:, f] for f in range(frames_per_step)]
+    entries = []
+    for r in range(regions):
+        start, end, low, high, kind, half = (params[_SCALARS + _REGION * r + i] for i in range(6))
+        held = []
+        for s in states:
+            lane = _lane_of(s[1], lane_w, lanes)
+            at = ca.logic_and(lane >= low, lane <= high)
+            overlaps = ca.logic_and(s[1] - half < high, s[1] + half > low)
+            lateral = ca.if_else(kind == _AT, at, overlaps)
+            held.append(ca.logic_and(ca.logic_and(s[0] >= start, s[0] <= end), lateral))
+        # The period's last frame is the successor itself, which the automaton reads anyway.
+        entry = ca.SX(frames_per_step)
+        for f in range(frames_per_step - 2, -1, -1):
+            entered = ca.logic_and(held[f + 1], ca.logic_not(held[f]))
+            entry = ca.if_else(entered, f, entry)
+        entries.append(entry)
+    column = ca.vertcat(*entries) if entries else ca.SX(0, 1)
+    earliest = ca.mmin(column) if entries else ca.SX(frames_per_step)
+    return ca.Function("entries", [previous, frames, params], [column, earliest])
+
+
+def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Function:
+    """The kernel Function: (ego[5], command[2], others[slots×5], params) →
+    (frames[5×HF], steps[5×H], events[regions×H], summary[3])."""
+    cfg = model.config
+    frames_per_step, dt = cfg.frames_per_step, cfg.frame_dt
+    n_frames = horizon * frames_per_step
+    ego = ca.MX.sym("ego", 5)
+    command = ca.MX.sym("command", 2)
+    others = ca.MX.sym("others", slots, 5)
+    params = ca.MX.sym("params", _SCALARS + _REGION * regions)
+    scalars = params[:_SCALARS]
+
+    # 1. Every frame of the prediction, from the shared model's frame Function.
+    accumulate = model.frame.mapaccum("frames", n_frames)
+    frames = accumulate(ego, ca.repmat(command, 1, n_frames))[0]
+    instants = frames[:, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
+
+    # 2. S_p at every successor; others and params are shared by the H calls.
+    platform = _platform_step(slots).map("platform", "serial", horizon, [2, 3, 4], [])
+    tau = ca.DM(dt * frames_per_step * np.arange(1, horizon + 1)).T
+    values = platform(instants, tau, command[0], others, scalars)
+    code = values[4, :]
+    first_k, first_code = ca.MX(0), ca.MX(0)
+    for k in range(horizon, 0, -1):
+        first_k = ca.if_else(code[k - 1] > 0, k, first_k)
+        first_code = ca.if_else(code[k - 1] > 0, code[k - 1], first_code)
+
+    # 3. Entries into region atoms strictly between two successors; the map hands
+    # period k its F columns of `frames`.
+    previous = ca.horzcat(ego, instants[:, : horizon - 1])
+    entries = _entries(frames_per_step, regions).map("entries", "serial", horizon, [2], [])
+    events, earliest = entries(previous, frames, params)
+
+    # 4. NaN/inf anywhere in ego, command or others makes the sum non-finite (CasADi
+    # would simplify 0·sum to 0, so the caller tests the sum itself).
+    checksum = ca.sum1(ego) + ca.sum1(command) + ca.sum1(ca.sum2(others))
+    steps = ca.vertcat(values[:4, :], earliest)
+    summary = ca.vertcat(first_k, first_code, checksum)
+    name = f"admissibility_{horizon}_{slots}_{regions}"
+    return ca.Function(
+        name, [ego, command, others, params], [frames, steps, events, summary],
+        ["ego", "command", "others", "params"], ["frames", "steps", "events", "summary"],
+    )
+
+
+def _compile(function: ca.Function) -> ca.Function:
+    # As rtaa.model does: generate C in a private temporary directory, build it
+    # with the system compiler, load it; the loaded library needs no source.
+    with tempfile.TemporaryDirectory(prefix="rtaa_monitor_") as directory:
+        generator = ca.CodeGenerator(f"{function.name()}.c")
+        generator.add(function)
+        source = generator.generate(directory + os.sep)
+        importer = ca.Importer(source, "shell", {"flags": _COMPILER_FLAGS})
+        return ca.external(function.name(), importer)
+
+
+_FUNCTIONS: dict[tuple[ModelConfig, int, int, int, bool], ca.Function] = {}
+
+
+def _function(
+    config: ModelConfig, horizon: int, slots: int, regions: int, jit: bool
+) -> ca.Function:
+    key = (config, horizon, slots, regions, jit)
+    function = _FUNCTIONS.get(key)
+    if function is None:
+        function = _build(shared_model(config), horizon, slots, regions)
+        if jit:
+            function = _compile(function)
+        _FUNCTIONS[key] = function
+    return function
+
+
+def _blocks(count: int, block: int) -> int:
+    return max(block, -(-count // block) * block)
+
+
+class AdmissibilityKernel:
+    """Prediction and S_p of one command over H successors, on preallocated buffers.
+
+    `load` copies an input and a command into the buffers, `evaluate` runs the
+    compiled Function; the results are views of the output buffers (`frames`,
+    `successors`, `steps`, `events`, `summary`), overwritten by the next call.
+    """
+
+    def __init__(
+        self,
+        mission: Mission,
+        horizon: int,
+        vehicles: int,
+        bounds: TrafficBounds | None = None,
+        jit: bool = True,
+    ) -> None:
+        self.mission = mission
+        self.config = model_config(mission)
+        self.horizon = horizon
+        """H: successors predicted."""
+        self.frames_per_step = self.config.frames_per_step
+        """F: frames per decision period."""
+        self.atoms = region_atoms(mission)
+        """The region atoms, in the order of `events`' columns."""
+        self.slots = _blocks(vehicles, SLOT_BLOCK)
+        """Vehicles the kernel holds (more need a bigger kernel)."""
+        regions = _blocks(len(self.atoms), 4)
+        self.function = _function(self.config, horizon, self.slots, regions, jit)
+        """The (compiled) `casadi.Function`."""
+        self._ego = np.zeros(5)
+        self._command = np.zeros(2)
+        self._others = np.zeros((5, self.slots))
+        self._others[0, :] = _PARKED
+        self._loaded = 0
+        self._params = self._parameters(bounds or TrafficBounds(), regions)
+        n_frames = horizon * self.frames_per_step
+        self.frames = np.zeros((n_frames, 5))
+        """Every predicted frame, (H·F, 5) = (x, y, heading, speed, fuel used)."""
+        self.successors = self.frames[self.frames_per_step - 1 :: self.frames_per_step]
+        """x̂_{t+1..t+H}, (H, 5): a view of `frames`."""
+        self.steps = np.zeros((horizon, 5))
+        """Per successor: worst gap, worst TTC, road margin, lane, first event frame."""
+        self.events = np.zeros((horizon, regions))
+        """Per successor and region atom: the frame (0..F−2 within the period) at which
+        the ego enters the atom, or ≥ F − 1 when it does not."""
+        self.summary = np.zeros(3)
+        """First k with an S_p violation (0: none), its predicate (1 gap, 2 ttc,
+        3 road margin), and the checksum (not finite iff an input is not finite)."""
+        self._buffer, self._evaluate = self.function.buffer()
+        for i, array in enumerate((self._ego, self._command, self._others, self._params)):
+            _bind(self._buffer.set_arg, i, array)
+        for i, array in enumerate((self.frames, self.steps, self.events, self.summary)):
+            _bind(self._buffer.set_res, i, array)
+
+    def _parameters(self, bounds: TrafficBounds, regions: int) -> npt.NDArray[np.float64]:
+        m = self.mission
+        car, road, limits = m.vehicle, m.road, m.platform
+        scalars = [0.0] * _SCALARS
+        scalars[_LENGTH], scalars[_WIDTH] = car.length, car.width
+        scalars[_LANE_WIDTH], scalars[_LANES] = road.lane_width, float(road.lanes)
+        scalars[_GAP], scalars[_TTC], scalars[_MARGIN] = limits.gap, limits.ttc, limits.road_margin
+        scalars[_LIMIT] = road.speed_limit
+        scalars[_ACCEL], scalars[_BRAKE] = bounds.max_acceleration, bounds.max_braking
+        scalars[_LAT_SPEED], scalars[_LAT_OFFSET] = bounds.lateral_speed, bounds.lateral_offset
+        table = []
+        for atom in self.atoms:
+            if isinstance(atom, AtRegion):
+                table += [atom.start, atom.end, atom.lane_low, atom.lane_high, _AT, 0.0]
+            else:
+                table += [atom.start, atom.end, atom.y_low, atom.y_high, _OVERLAPS,
+                          atom.half_width]
+        # An empty slot: its position range is empty, so it never holds.
+        table += [math.inf, -math.inf, 0.0, 0.0, _AT, 0.0] * (regions - len(self.atoms))
+        return np.array(scalars + table, dtype=float)
+
+    def load(self, inp: MonitorInput, target_lane: float, target_speed: float) -> None:
+        """Copy the ego, the command and the other vehicles of `inp` into the buffers.
+
+        Raises ValueError when `inp` holds more vehicles than `slots`.
+        """
+        ego = self._ego
+        ego[0], ego[1], ego[2], ego[3], ego[4] = inp.x, inp.y, inp.heading, inp.speed, inp.fuel
+        self._command[0], self._command[1] = target_lane, target_speed
+        o, others = inp.others, self._others
+        n = len(o)
+        if n > self.slots:
+            raise ValueError(f"{n} other vehicles, but the kernel has {self.slots} slots")
+        others[0, :n] = o.x
+        others[1, :n] = o.y
+        others[2, :n] = o.vx
+        others[3, :n] = o.speed
+        others[4, :n] = o.heading
+        if n < self._loaded:
+            others[:, n : self._loaded] = 0.0
+            others[0, n : self._loaded] = _PARKED
+        self._loaded = n
+
+    def evaluate(self) -> None:
+        """Run the Function on the loaded buffers."""
+        self._evaluate()
+
+
+def _bind(setter: Any, index: int, array: Any) -> None:
+    # As in rtaa.model.predictor: the binding takes the size from the memoryview.
+    setter(index, memoryview(array))

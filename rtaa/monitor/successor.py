@@ -1,0 +1,277 @@
+"""The successor-safe monitor (the paper's Algorithm 1) and its two diagnostic variants.
+
+`SuccessorSafeMonitor` (``"rtaa"``) judges u_nom at (x_t, z_t) exactly as
+Algorithm 1 does: for k = 1..H it predicts x̂_{t+k} (u_nom held, as the world
+holds it), updates ẑ_{t+k} by stepping the mission automaton, and rejects at the
+first successor outside S_p ∩ S_m; otherwise it accepts. On rejection it runs
+the fallback (default: the paper's ``"conservative"`` fallback).
+
+- S_p at x̂_{t+k}: against the other vehicles' reachable sets
+  (`rtaa.monitor.reachable`), worst case (`rtaa.monitor.admissible`).
+- ẑ_{t+k}: the automaton reads the Sample of x̂_{t+k} (time t + kΔ, position,
+  lane from y, y, speed, worst-case gap and TTC, fuel), preceded by the Sample
+  of every frame in the period at which the ego enters a checkpoint, the goal or
+  a restricted region (`rtaa.monitor.kernel`): a stretch shorter than one
+  period's travel is not jumped over. Those in-between Samples carry the gap
+  and TTC of x̂_{t+k}.
+- S_m at (x̂_{t+k}, ẑ_{t+k}): no rejecting component, and the feasibility lower
+  bound from the successor fits (remaining checkpoints: those ẑ has not visited).
+- At one k, S_p is reported before S_m.
+
+Variants, same code with flags: ``"platform-only"`` predicts H successors and
+checks S_p only; ``"current-state"`` checks only (x_t, z_t) against S_m, with
+no prediction.
+
+Fail-safe: a NaN or inf anywhere in the input or the command, a mission state
+that is missing (with rules) or foreign, or any exception inside the monitor
+rejects with a Violation in region "input"; it never accepts.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import ClassVar
+
+import numpy as np
+import numpy.typing as npt
+
+from rtaa.fallback import Fallback, FallbackResult, input_is_finite, make_fallback
+from rtaa.model.command import Command
+from rtaa.model.platform import lane_index
+from rtaa.model.predictor import SuccessorPredictor
+from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
+from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.kernel import AdmissibilityKernel, model_config, shared_model
+from rtaa.monitor.reachable import TrafficBounds
+from rtaa.spec.automaton import MissionState
+from rtaa.spec.formula import Sample
+from rtaa.spec.mission import Mission
+
+__all__ = ["CurrentStateMonitor", "PlatformOnlyMonitor", "SuccessorSafeMonitor"]
+
+
+def _input_violation(what: str) -> Violation:
+    return Violation(f"input: {what}", "input", 0, math.nan)
+
+
+class _Guarded(Monitor):
+    """What every variant shares: the fail-safe wrapper, the fallback, S_m of the mission."""
+
+    def __init__(self, mission: Mission, fallback: Fallback | str = "conservative") -> None:
+        super().__init__(mission)
+        self.fallback: Fallback = (
+            make_fallback(fallback, mission) if isinstance(fallback, str) else fallback
+        )
+        """What runs when u_nom is rejected."""
+        self.last_fallback: FallbackResult | None = None
+        """The fallback's full result at the last rejection (its controls, status)."""
+        self.admissibility = MissionAdmissibility(mission)
+        """S_m of the mission: its automaton and feasibility bound."""
+
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        """Accept u_nom, or reject it with its first violation and run the fallback."""
+        start = time.perf_counter()
+        successors: npt.NDArray[np.float64] | None = None
+        try:
+            violation, successors = self._judge(inp, u_nom)
+        except Exception as error:  # fail-safe: an error must never accept
+            violation = _input_violation(f"{type(error).__name__}: {error}")
+        elapsed = time.perf_counter() - start
+        if violation is None:
+            return Decision(True, u_nom, u_nom, None, successors, elapsed)
+        return Decision(False, self._fallback(inp), u_nom, violation, successors, elapsed)
+
+    def _judge(
+        self, inp: MonitorInput, u_nom: Command
+    ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
+        raise NotImplementedError
+
+    def _fallback(self, inp: MonitorInput) -> Command:
+        try:
+            result = self.fallback.solve(inp)
+        except Exception:  # the fallback must always return a command
+            lane = min(max(int(inp.lane), 0), self.mission.road.lanes - 1)
+            result = FallbackResult(Command(lane, 0.0), status="emergency")
+        self.last_fallback = result
+        return result.command
+
+    def _mission_state(self, inp: MonitorInput) -> MissionState | Violation:
+        state = self.admissibility.state_of(inp)
+        if state is None:
+            what = "mission state missing and the rules' history unknown" if (
+                inp.mission_state is None) else "mission state is not this mission's"
+            return _input_violation(what)
+        return state
+
+    def reset(self) -> None:
+        """Forget the previous episode (the fallback's too)."""
+        self.fallback.reset()
+        self.last_fallback = None
+
+
+@register_monitor("rtaa")
+class SuccessorSafeMonitor(_Guarded):
+    """Algorithm 1: reject u_nom at the first predicted successor outside S_p ∩ S_m.
+
+    Options (keyword arguments of `make_monitor`): `horizon` (H, default the
+    mission's `monitor.horizon`), `fallback` (a `Fallback` or a registered name,
+    default ``"conservative"``), `traffic` (`TrafficBounds` of the other
+    vehicles), `jit` (compile the hot path with the C compiler, default True).
+    """
+
+    checks_platform: ClassVar[bool] = True
+    """Check S_p at every successor."""
+    checks_mission: ClassVar[bool] = True
+    """Check S_m at every successor."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        horizon: int | None = None,
+        fallback: Fallback | str = "conservative",
+        traffic: TrafficBounds | None = None,
+        jit: bool = True,
+    ) -> None:
+        super().__init__(mission, fallback)
+        horizon = mission.monitor.horizon if horizon is None else horizon
+        if not (isinstance(horizon, int) and horizon >= 1):
+            raise ValueError(f"monitor horizon must be an integer ≥ 1, found {horizon!r}")
+        self.horizon = horizon
+        """H: successors checked."""
+        self.traffic = traffic or TrafficBounds()
+        """Bounds on what the other vehicles can do."""
+        self.jit = jit
+        self.kernel = AdmissibilityKernel(
+            mission, horizon, max(mission.traffic.vehicles, 1), self.traffic, jit
+        )
+        """The compiled prediction and S_p check (grown when more vehicles appear)."""
+        self._predictors: dict[int, SuccessorPredictor] = {}
+
+    # --- Algorithm 1 --------------------------------------------------------------
+
+    def _judge(
+        self, inp: MonitorInput, u_nom: Command
+    ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
+        if not math.isfinite(inp.time + inp.target_speed + u_nom.target_speed):
+            return _input_violation("a non-finite time, held or nominal speed"), None
+        state: MissionState | Violation | None = None
+        if self.checks_mission:
+            state = self._mission_state(inp)
+            if isinstance(state, Violation):
+                return state, None
+        kernel = self._kernel_for(len(inp.others))
+        kernel.load(inp, u_nom.target_lane, u_nom.target_speed)
+        kernel.evaluate()
+        first_k, code, checksum = kernel.summary.tolist()
+        if not math.isfinite(checksum):
+            return _input_violation("a non-finite ego, other vehicle or command"), None
+        successors = kernel.successors.copy()
+        platform_k = int(first_k) if self.checks_platform else 0
+        if isinstance(state, MissionState):
+            last = platform_k - 1 if platform_k else self.horizon
+            violation = self._mission_violation(kernel, inp, state, last)
+            if violation is not None:
+                return violation, successors
+        if platform_k:
+            limits = self.mission.platform
+            predicate = PLATFORM_PREDICATES[int(code) - 1]
+            value = float(kernel.steps[platform_k - 1, int(code) - 1])
+            return Violation(predicate, "S_p", platform_k, value - getattr(limits, predicate)), (
+                successors)
+        return None, successors
+
+    def _mission_violation(
+        self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
+    ) -> Violation | None:
+        """ẑ stepped along successors 1..last; the first (x̂, ẑ) ∉ S_m, or None."""
+        check, automaton = self.admissibility, self.admissibility.automaton
+        frames, dt = kernel.frames_per_step, kernel.config.frame_dt
+        steps = kernel.steps.tolist()
+        successors = kernel.successors.tolist()
+        for k in range(1, last + 1):
+            gap, ttc, _margin, lane, entry = steps[k - 1]
+            if entry < frames - 1:
+                state = self._read_entries(kernel, inp, state, k, gap, ttc)
+            x, y, _heading, speed, fuel = successors[k - 1]
+            sample = Sample(inp.time + k * frames * dt, x, int(lane), y, speed, gap, ttc, fuel)
+            state = automaton.step(state, sample)
+            violation = check.violation(state, sample, k)
+            if violation is not None:
+                return violation
+        return None
+
+    def _read_entries(
+        self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, k: int,
+        gap: float, ttc: float,
+    ) -> MissionState:
+        """ẑ after the frames of period k at which the ego enters a region atom."""
+        frames, dt, road = kernel.frames_per_step, kernel.config.frame_dt, self.mission.road
+        entries = sorted({int(f) for f in kernel.events[k - 1].tolist() if f < frames - 1})
+        for f in entries:
+            g = (k - 1) * frames + f
+            x, y, _heading, speed, fuel = kernel.frames[g].tolist()
+            lane = int(lane_index(y, road.lane_width, road.lanes))
+            sample = Sample(inp.time + (g + 1) * dt, x, lane, y, speed, gap, ttc, fuel)
+            state = self.admissibility.automaton.step(state, sample)
+        return state
+
+    def _kernel_for(self, vehicles: int) -> AdmissibilityKernel:
+        if vehicles > self.kernel.slots:
+            # More traffic than the mission declared: a bigger kernel, built once.
+            self.kernel = AdmissibilityKernel(
+                self.mission, self.horizon, vehicles, self.traffic, self.jit
+            )
+        return self.kernel
+
+    # --- the prediction, for other parts ------------------------------------------
+
+    def predict(self, inp: MonitorInput, commands: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Successors of holding each command over the horizon, shape (N, H, 5).
+
+        `commands` has rows (target_lane, target_speed), shape (N, 2) or (2,);
+        all N are predicted in one call of the shared model (`SuccessorPredictor`,
+        CasADi `map`). The result is a copy.
+        """
+        rows = np.atleast_2d(np.asarray(commands, dtype=float))
+        n = rows.shape[0]
+        predictor = self._predictors.get(n)
+        if predictor is None:
+            model = shared_model(model_config(self.mission))
+            predictor = self._predictors[n] = SuccessorPredictor(model, self.horizon, n, self.jit)
+        ego = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
+        return predictor.predict(ego, rows).copy()
+
+
+@register_monitor("platform-only")
+class PlatformOnlyMonitor(SuccessorSafeMonitor):
+    """Diagnostic variant: predict H successors as ``"rtaa"`` does, check S_p only.
+
+    Same options as `SuccessorSafeMonitor`; mission progress is never read
+    except to refuse non-finite time.
+    """
+
+    checks_mission = False
+
+
+@register_monitor("current-state")
+class CurrentStateMonitor(_Guarded):
+    """Diagnostic variant: check only the current (x_t, z_t) against S_m; no prediction.
+
+    It rejects once the mission is already lost or infeasible, whatever the
+    command. Option: `fallback`, as for ``"rtaa"``.
+    """
+
+    def _judge(
+        self, inp: MonitorInput, u_nom: Command
+    ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
+        if not (input_is_finite(inp) and math.isfinite(u_nom.target_lane + u_nom.target_speed)):
+            return _input_violation("a non-finite number"), None
+        state = self._mission_state(inp)
+        if isinstance(state, Violation):
+            return state, None
+        road = self.mission.road
+        lane = int(lane_index(inp.y, road.lane_width, road.lanes))
+        sample = Sample(inp.time, inp.x, lane, inp.y, inp.speed, fuel=inp.fuel)
+        return self.admissibility.violation(state, sample, 0), None
