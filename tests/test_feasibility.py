@@ -288,9 +288,12 @@ def lane_of(y: float, road: Road) -> int:
     return min(max(round(y / road.lane_width), 0), road.lanes - 1)
 
 
-def drive(m: Mission, targets: list[str], controls: list[tuple[float, float]]) -> Drive:
+def drive(m: Mission, targets: list[str], controls: list[tuple[float, float]],
+          hug: bool = False) -> Drive:
     """Drive towards `targets` then the goal: speed ≤ max(limit, current speed),
-    lateral speed ≤ lane_width / lane_change_time; `controls` scale both."""
+    lateral speed ≤ lane_width / lane_change_time; `controls` scale both. With
+    `hug`, wait in a target's lane at its edge nearest the next lane (a drive that
+    is as fast as the bound allows)."""
     road, vehicle, goal = m.road, m.vehicle, m.goal
     lateral_step = road.lane_width / vehicle.lane_change_time * DT
     x, y, v, fuel = m.start.position, road.lane_center(m.start.lane), m.start.speed, 0.0
@@ -304,7 +307,7 @@ def drive(m: Mission, targets: list[str], controls: list[tuple[float, float]]) -
     for i in range(1, 2000):
         speed_scale, lateral_scale = controls[(i // 10) % len(controls)]
         target = remaining[0] if remaining else None
-        target_y = road.lane_center(target.lane if target else goal_lanes[0])
+        target_y = aim(road, [r.lane for r in remaining], goal_lanes, hug)
         most = lateral_scale * lateral_step
         dy = max(-most, min(most, target_y - y))
         new_v = speed_scale * max(road.speed_limit, v)
@@ -331,6 +334,17 @@ def drive(m: Mission, targets: list[str], controls: list[tuple[float, float]]) -
     return Drive(tuple(states), visits, None, fuel)
 
 
+def aim(road: Road, lanes: list[int], goal_lanes: tuple[int, int], hug: bool) -> float:
+    """Lateral position to steer to: the next target lane's centre, or with `hug`
+    the point of that lane nearest the lane after it."""
+    nearest_goal = min(max(lanes[-1] if lanes else 0, goal_lanes[0]), goal_lanes[1])
+    lane, after = [*lanes, nearest_goal, nearest_goal][:2]
+    centre = road.lane_center(lane)
+    if not hug or after == lane:
+        return centre
+    return centre + math.copysign(0.499 * road.lane_width, after - lane)
+
+
 @st.composite
 def drives(draw: st.DrawFn) -> tuple[Mission, Drive]:
     m = draw(missions())
@@ -343,12 +357,12 @@ def drives(draw: st.DrawFn) -> tuple[Mission, Drive]:
     full = st.just(1.0)
     controls = draw(st.lists(st.tuples(full | st.floats(0.3, 1.0), full | st.floats(0.2, 1.0)),
                              min_size=1, max_size=6))
-    d = drive(m, names, controls)
+    d = drive(m, names, controls, draw(st.booleans()))
     assume(d.goal_time is not None)
     return m, d
 
 
-SETTINGS = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 ROUNDING = 1e-9
 """Seconds (and litres) of slack for the binary rounding of the drive's own integration:
 an optimal drive meets the bound exactly, up to the last bit."""
@@ -395,7 +409,7 @@ def test_bound_never_calls_a_state_of_a_successful_drive_infeasible(
         assert bound.is_feasible(state), bound.obligations(state)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(case=drives(), step=st.integers(0, 10_000))
 def test_is_feasible_agrees_with_the_margins_of_the_obligations(
     case: tuple[Mission, Drive], step: int

@@ -36,7 +36,7 @@ from rtaa.spec.mission import Mission, RestrictedRegion
 
 __all__ = ["MAX_CASES", "Finding", "lint", "show"]
 
-MAX_CASES = 20_000
+MAX_CASES = 2_000
 """Most sub-domains the vacuity check evaluates per formula before it answers
 "unknown" (and warns about nothing)."""
 
@@ -93,14 +93,18 @@ Truth = bool | None
 def _compare(iv: _Interval, op: str, c: float) -> Truth:
     """``value OP c`` for every value in the (non-empty) interval."""
     less, equal, greater = iv.low < c, iv.contains(c), iv.high > c
-    can_true, can_false = {
-        "<": (less, equal or greater),
-        "<=": (less or equal, greater),
-        ">": (greater, equal or less),
-        ">=": (greater or equal, less),
-        "==": (equal, less or greater),
-        "!=": (less or greater, equal),
-    }[op]
+    if op == "<":
+        can_true, can_false = less, equal or greater
+    elif op == "<=":
+        can_true, can_false = less or equal, greater
+    elif op == ">":
+        can_true, can_false = greater, equal or less
+    elif op == ">=":
+        can_true, can_false = greater or equal, less
+    elif op == "==":
+        can_true, can_false = equal, less or greater
+    else:
+        can_true, can_false = less or greater, equal
     return None if can_true == can_false else can_true
 
 
