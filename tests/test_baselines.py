@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import rtaa.monitor.orca  # noqa: F401 (registers "orca")
+import rtaa.monitor.orca
+import rtaa.monitor.successor  # noqa: F401 (registers "platform-only")
 from rtaa.fallback import make_fallback
 from rtaa.model.command import Command
 from rtaa.monitor.base import make_monitor
@@ -144,6 +145,7 @@ def test_simplex_dwell_counts_decisions_of_the_missions_decision_period():
 
 
 # --- (d) platform-level baselines cannot see mission faults --------------------------
+# "platform-only" (rtaa.monitor.successor) is a platform-level baseline too.
 
 
 @st.composite
@@ -193,7 +195,7 @@ def _episodes_differing_only_in_progress(draw: st.DrawFn):
     return mission, first, second
 
 
-@pytest.mark.parametrize("name", ["none", "simplex", "orca"])
+@pytest.mark.parametrize("name", ["none", "simplex", "orca", "platform-only"])
 @settings(max_examples=40, deadline=None)
 @given(case=_episodes_differing_only_in_progress())
 def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, case):
@@ -201,6 +203,8 @@ def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, 
     one, other = make_monitor(name, mission), make_monitor(name, mission)
     for (inp_a, u_a), (inp_b, u_b) in zip(first, second, strict=True):
         a, b = one.decide(inp_a, u_a), other.decide(inp_b, u_b)
+        # Predicted successors carry the fuel used, which is progress: compare the verdicts.
+        a, b = dataclasses.replace(a, successors=None), dataclasses.replace(b, successors=None)
         assert same_decision(a, b), f"{a.reason} → {a.command} vs {b.reason} → {b.command}"
 
 

@@ -10,6 +10,7 @@ import pytest
 
 import rtaa.monitor.baselines
 import rtaa.monitor.orca
+import rtaa.monitor.successor
 from rtaa.model.command import Command
 from rtaa.monitor.base import MONITORS, Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.check import MonitorCheckError, check_monitor
@@ -18,12 +19,13 @@ from rtaa.spec.compile import load_mission
 
 SPECS = sorted((Path(__file__).parent.parent / "specs").glob("*.mission"))
 MISSIONS = {path.stem: load_mission(path) for path in SPECS}
-SHIPPED = (rtaa.monitor.baselines, rtaa.monitor.orca)  # importing them registers their monitors
+# Importing the modules registers their monitors.
+SHIPPED = (rtaa.monitor.baselines, rtaa.monitor.orca, rtaa.monitor.successor)
 
 
 def test_the_shipped_missions_and_baselines_are_found():
     assert len(MISSIONS) >= 3
-    assert {"none", "simplex", "orca"} <= set(MONITORS)
+    assert {"none", "simplex", "orca", "rtaa", "platform-only", "current-state"} <= set(MONITORS)
 
 
 @pytest.mark.parametrize("mission", sorted(MISSIONS))

@@ -34,33 +34,29 @@ from typing import Literal
 
 from rtaa.fallback import input_is_finite, make_fallback
 from rtaa.model.command import Command
-from rtaa.model.platform import gap, road_margin, ttc
+from rtaa.monitor.admissible import PLATFORM_PREDICATES, platform_values
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.reachable import ReachableSets
 from rtaa.spec.mission import Mission
 
 __all__ = ["NoAssurance", "SimplexMonitor", "SimplexThresholds", "platform_margins"]
 
-PREDICATES = ("gap", "ttc", "road_margin")
+PREDICATES = PLATFORM_PREDICATES
 """The S_p predicates, in the order a violation is reported."""
 
 
 def platform_margins(inp: MonitorInput, mission: Mission) -> dict[str, float]:
     """Signed margin of the current state to each S_p limit (value − limit), m or s.
 
-    TTC counts the vehicles ahead in the ego's lane and, during a lane change,
-    in the target lane of the command being held.
+    The S_p quantities are `rtaa.monitor.admissible`'s, with the other vehicles
+    seen exactly, so Simplex and the successor-safe monitor agree on S_p; TTC
+    counts the ego's lane and the target lane of the command being held.
     """
-    car, road, limits, others = mission.vehicle, mission.road, mission.platform, inp.others
-    values = {
-        "gap": gap(inp.x, inp.y, others.x, others.y, car.length, car.width),
-        "ttc": ttc(
-            inp.x, inp.speed, inp.lane, others.x, others.y, others.speed,
-            car.length, car.width, road.lane_width, target_lane=inp.target_lane,
-        ),
-        "road_margin": road_margin(inp.y, car.width, road.lane_width, road.lanes),
-    }
-    return {name: float(values[name]) - getattr(limits, name) for name in PREDICATES}
+    sets = ReachableSets.exact(inp.others)
+    values = platform_values(mission, inp.x, inp.y, inp.speed, inp.target_lane, sets)
+    margins = values.margins(mission)[:, 0].tolist()
+    return dict(zip(PREDICATES, margins, strict=True))
 
 
 @register_monitor("none")
