@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pytest
@@ -40,7 +41,7 @@ def _ego(
     x: float = 100.0,
     y: float = 4.0,
     speed: float = 25.0,
-    others: list[tuple[float, float, float]] = (),  # type: ignore[assignment]
+    others: Sequence[tuple[float, float, float]] = (),
     lane: int | None = None,
     target_lane: int | None = None,
 ) -> MonitorInput:
