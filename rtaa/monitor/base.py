@@ -8,6 +8,7 @@ them by name (`make_monitor`), never by an if/elif chain.
 
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ __all__ = [
     "Violation",
     "make_monitor",
     "register_monitor",
+    "registered",
 ]
 
 
@@ -104,8 +106,21 @@ def register_monitor(name: str) -> Callable[[type[Monitor]], type[Monitor]]:
     return register
 
 
+_BUILTINS = ("rtaa.monitor.baselines", "rtaa.monitor.orca", "rtaa.monitor.successor")
+"""Modules whose import registers the monitors rtaa ships (imported on first use,
+so that `rtaa.fallback` can import `rtaa.monitor.inputs` without a cycle)."""
+
+
+def registered() -> dict[str, type[Monitor]]:
+    """Every monitor rtaa ships plus any registered since, by name."""
+    for module in _BUILTINS:
+        importlib.import_module(module)
+    return MONITORS
+
+
 def make_monitor(name: str, mission: Mission, **options: object) -> Monitor:
     """A new monitor of the registered kind `name` for `mission`."""
+    registered()
     try:
         cls = MONITORS[name]
     except KeyError:
