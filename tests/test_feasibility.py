@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -30,7 +31,7 @@ from rtaa.spec.mission import (
 )
 
 
-def make_mission(**changes: object) -> Mission:
+def make_mission(**changes: Any) -> Mission:
     """4 lanes of 4 m, 1500 m at 30 m/s, start lane 1 at 0 m and 25 m/s, goal from 1200 m;
     lane changes of ≥ 1 s (4 m/s laterally); a monitor that looks far enough ahead."""
     base = Mission(
@@ -232,7 +233,8 @@ def test_rejects_progress_that_visited_checkpoints_out_of_order() -> None:
 @pytest.mark.parametrize("field", ["position", "time", "fuel", "speed", "y"])
 def test_never_judges_a_state_that_is_not_a_number_feasible(field: str) -> None:
     m = make_mission(budget=Budget(time=70.0))
-    assert not is_feasible(m, replace(Progress.at_start(m), **{field: math.nan}))
+    nan: dict[str, Any] = {field: math.nan}
+    assert not is_feasible(m, replace(Progress.at_start(m), **nan))
 
 
 def test_analyse_also_reports_the_static_warnings() -> None:
@@ -265,7 +267,7 @@ def missions(draw: st.DrawFn) -> Mission:
     names = [c.name for c in checkpoints]
     order = tuple(draw(st.permutations(names))[: draw(st.integers(0, len(names)))])
     goal_start = draw(st.floats(x0 + 50.0, 550.0))
-    goal_lanes = draw(st.none() | st.tuples(lane, lane).map(sorted).map(tuple))
+    goal_lanes = draw(st.none() | st.tuples(lane, lane).map(lambda ab: (min(ab), max(ab))))
     goal_end = draw(st.sampled_from([math.inf, goal_start + 100.0]))
     vehicle = VehicleParams(lane_change_time=draw(st.floats(0.3, 2.0)))
     goal = Goal(goal_start, goal_end, goal_lanes)

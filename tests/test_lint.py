@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import pytest
 from hypothesis import event, given, settings
@@ -44,7 +45,7 @@ A = Checkpoint("A", 0, 300.0, 360.0)
 R1 = RestrictedRegion("R1", (2, 3), 600.0, 800.0)
 
 
-def make_mission(**changes: object) -> Mission:
+def make_mission(**changes: Any) -> Mission:
     """The adjacent-early layout, 4 lanes of 4 m at 30 m/s, with a monitor that
     looks 5 s ahead (braking from 30 m/s at 7 m/s² takes 4.3 s)."""
     base = Mission(
@@ -65,11 +66,11 @@ def codes(mission: Mission) -> list[str]:
     return [f.code for f in lint(mission)]
 
 
-def with_rule(pattern: PatternSpec, **changes: object) -> Mission:
+def with_rule(pattern: PatternSpec, **changes: Any) -> Mission:
     return make_mission(rules=(RuleSpec("r", pattern),), **changes)
 
 
-def vacuous(pattern: PatternSpec, **changes: object) -> list[Finding]:
+def vacuous(pattern: PatternSpec, **changes: Any) -> list[Finding]:
     return [f for f in lint(with_rule(pattern, **changes)) if f.code == "W-VACUOUS"]
 
 

@@ -314,10 +314,11 @@ class FeasibilityBound:
         goal = self._goal
         for stop in stops:
             if stop.start > stop.reach:
-                where, edge = ("start", goal.start) if goal.lanes is None else ("end", goal.end)
+                why = (f"the goal's start ({goal.start:g} m): the mission ends when the goal "
+                       "is reached" if goal.lanes is None else f"the goal's end "
+                       f"({goal.end:g} m): past it the goal can no longer be reached")
                 return _impossible(f"checkpoint {stop.name}", f"checkpoint {stop.name} "
-                                   f"({_span(stop.start, stop.end)}) lies beyond the goal's "
-                                   f"{where} ({edge:g} m): the mission ends at the goal")
+                                   f"({_span(stop.start, stop.end)}) lies beyond {why}")
         # Position never decreases, so an ordered checkpoint is visited at or past
         # the start of every checkpoint the order puts before it.
         furthest: _Stop | None = None
@@ -523,5 +524,7 @@ def _hint(mission: Mission, o: Obligation) -> str | None:
     if o.unit == "L":
         return (f"even the most economical drive at ≤ {v:g} m/s needs that much; "
                 "raise the fuel budget or shorten the mission")
+    fix = ("move the deadline later or the checkpoint closer" if o.subject.startswith("checkpoint")
+           else "raise the time budget or shorten the mission")
     return (f"that is the earliest arrival at ≤ {v:g} m/s with lane changes of "
-            f"≥ {mission.vehicle.lane_change_time:g} s; relax it or move the checkpoints")
+            f"≥ {mission.vehicle.lane_change_time:g} s; {fix}")
