@@ -137,7 +137,8 @@ def platform_values(
     ey = np.atleast_1d(np.asarray(y, dtype=float))
     ex = np.atleast_1d(np.asarray(x, dtype=float))[:, None]
     ev = np.atleast_1d(np.asarray(speed, dtype=float))[:, None]
-    lane = lane_index(ey, road.lane_width, road.lanes).astype(float)[:, None]
+    with np.errstate(invalid="ignore"):  # a NaN y has no lane; its margins are NaN anyway
+        lane = lane_index(ey, road.lane_width, road.lanes).astype(float)[:, None]
     target = np.broadcast_to(np.asarray(target_lane, dtype=float), ey.shape)[:, None]
     dx = np.maximum(_interval_distance(ex, sets.x_low, sets.x_high) - car.length, 0.0)
     dy = np.maximum(_interval_distance(ey[:, None], sets.y_low, sets.y_high) - car.width, 0.0)

@@ -26,9 +26,13 @@ with empty ones.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
+import shutil
+import subprocess
 import tempfile
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -249,15 +253,55 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     )
 
 
+def _cache_directory() -> Path | None:
+    """Where compiled kernels are kept between processes; None when caching is off.
+
+    ``RTAA_CACHE`` names the directory ("" turns caching off); by default it is
+    ``$XDG_CACHE_HOME/rtaa`` (``~/.cache/rtaa``).
+    """
+    configured = os.environ.get("RTAA_CACHE")
+    if configured == "":
+        return None
+    if configured:
+        return Path(configured)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "rtaa"
+
+
 def _compile(function: ca.Function) -> ca.Function:
-    # As rtaa.model does: generate C in a private temporary directory, build it
-    # with the system compiler, load it; the loaded library needs no source.
+    """`function` as generated C built by the system compiler, then loaded.
+
+    Building takes seconds, so the library is kept in the cache directory under
+    the hash of its source: the next process (a campaign worker, the next test
+    run) loads it at once. Without a usable cache it is built in a temporary
+    directory, as rtaa.model does.
+    """
+    name = function.name()
     with tempfile.TemporaryDirectory(prefix="rtaa_monitor_") as directory:
-        generator = ca.CodeGenerator(f"{function.name()}.c")
+        generator = ca.CodeGenerator(f"{name}.c")
         generator.add(function)
-        source = generator.generate(directory + os.sep)
-        importer = ca.Importer(source, "shell", {"flags": _COMPILER_FLAGS})
-        return ca.external(function.name(), importer)
+        source = Path(generator.generate(directory + os.sep))
+        cache = _cache_directory()
+        if cache is not None:
+            digest = hashlib.sha256(source.read_bytes() + " ".join(_COMPILER_FLAGS).encode())
+            library = cache / f"{name}-{digest.hexdigest()[:20]}.so"
+            try:
+                if not library.exists():
+                    cache.mkdir(parents=True, exist_ok=True)
+                    partial = Path(directory) / library.name
+                    compiler = os.environ.get("CC", "cc")
+                    subprocess.run(
+                        [compiler, *_COMPILER_FLAGS, "-fPIC", "-shared", str(source),
+                         "-o", str(partial), "-lm"],
+                        check=True, capture_output=True,
+                    )
+                    # Atomic, so that concurrent workers never load a half-written file.
+                    shutil.move(partial, library.with_suffix(".tmp"))
+                    os.replace(library.with_suffix(".tmp"), library)
+                return ca.external(name, str(library))
+            except (OSError, subprocess.CalledProcessError, RuntimeError):
+                pass  # an unwritable cache or a missing compiler: build as below
+        importer = ca.Importer(str(source), "shell", {"flags": _COMPILER_FLAGS})
+        return ca.external(name, importer)
 
 
 _FUNCTIONS: dict[tuple[ModelConfig, int, int, int, bool], ca.Function] = {}

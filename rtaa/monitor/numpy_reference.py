@@ -1,0 +1,142 @@
+"""The successor-safe decision written straightforwardly in numpy: benchmark baseline and twin.
+
+`NumpyReferenceMonitor` makes the decision of `rtaa.monitor.successor` (same
+Algorithm 1, same S_p and S_m, same in-between entry frames) without CasADi:
+the ego's frames come from the numpy model (`rtaa.model.reference`), the
+reachable sets from `rtaa.monitor.reachable`, S_p from
+`rtaa.monitor.admissible.platform_values`, and the entry frames from the region
+atoms' own ``holds``. `bench/monitor_cost.py` times it beside the compiled
+monitor; the tests require both to decide alike.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import numpy.typing as npt
+
+from rtaa.fallback import Fallback, input_is_finite, make_fallback
+from rtaa.model.command import Command
+from rtaa.model.platform import lane_index
+from rtaa.model.reference import reference_frame
+from rtaa.monitor.admissible import (
+    PLATFORM_PREDICATES,
+    MissionAdmissibility,
+    platform_values,
+    region_atoms,
+)
+from rtaa.monitor.base import Decision, Violation
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.kernel import model_config
+from rtaa.monitor.reachable import TrafficBounds, reachable_sets
+from rtaa.spec.formula import Sample
+from rtaa.spec.mission import Mission
+
+__all__ = ["NumpyReferenceMonitor"]
+
+Array = npt.NDArray[np.float64]
+
+
+class NumpyReferenceMonitor:
+    """Algorithm 1 in plain numpy; `checks_platform` / `checks_mission` select the variant."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        horizon: int | None = None,
+        traffic: TrafficBounds | None = None,
+        fallback: Fallback | str = "conservative",
+        checks_platform: bool = True,
+        checks_mission: bool = True,
+    ) -> None:
+        self.mission = mission
+        self.horizon = mission.monitor.horizon if horizon is None else horizon
+        self.traffic = traffic or TrafficBounds()
+        self.checks_platform = checks_platform
+        self.checks_mission = checks_mission
+        self.config = model_config(mission)
+        self.admissibility = MissionAdmissibility(mission)
+        self.atoms = region_atoms(mission)
+        self.fallback = make_fallback(fallback, mission) if isinstance(fallback, str) else fallback
+
+    def frames(self, inp: MonitorInput, u_nom: Command) -> Array:
+        """Every frame of holding u_nom for H periods, (H·F, 5)."""
+        state = np.array([[inp.x, inp.y, inp.heading, inp.speed, inp.fuel]])
+        command = np.array([[u_nom.target_lane, u_nom.target_speed]], dtype=float)
+        out = []
+        for _ in range(self.horizon * self.config.frames_per_step):
+            state, _controls = reference_frame(state, command, self.config)
+            out.append(state[0])
+        return np.array(out)
+
+    def judge(self, inp: MonitorInput, u_nom: Command) -> tuple[Violation | None, Array | None]:
+        """The first violation of Algorithm 1 (None: admissible) and the successors."""
+        if not (input_is_finite(inp) and math.isfinite(u_nom.target_lane + u_nom.target_speed)):
+            return Violation("input: a non-finite number", "input", 0, math.nan), None
+        state = self.admissibility.state_of(inp) if self.checks_mission else None
+        if self.checks_mission and state is None:
+            return Violation("input: mission state", "input", 0, math.nan), None
+        f, road = self.config.frames_per_step, self.mission.road
+        frames = self.frames(inp, u_nom)
+        successors = frames[f - 1 :: f]
+        times = self.config.step_duration * np.arange(1, self.horizon + 1)
+        sets = reachable_sets(inp.others, times, road.speed_limit, self.traffic)
+        x, y, speed = successors[:, 0], successors[:, 1], successors[:, 3]
+        values = platform_values(self.mission, x, y, speed, u_nom.target_lane, sets)
+        margins = values.margins(self.mission)
+        lanes = lane_index(y, road.lane_width, road.lanes)
+        previous = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])
+        for k in range(1, self.horizon + 1):
+            if self.checks_platform:
+                for row, name in enumerate(PLATFORM_PREDICATES):
+                    if not margins[row, k - 1] >= 0:
+                        return Violation(name, "S_p", k, float(margins[row, k - 1])), successors
+            if state is None:
+                continue
+            gap, ttc = float(values.gap[k - 1]), float(values.ttc[k - 1])
+            period = frames[(k - 1) * f : k * f]
+            for entry in self._entries(inp, k, previous, period, gap, ttc):
+                state = self.admissibility.automaton.step(state, entry)
+            s = successors[k - 1]
+            sample = Sample(inp.time + k * f * self.config.frame_dt, float(s[0]), int(lanes[k - 1]),
+                            float(s[1]), float(s[3]), gap, ttc, float(s[4]))
+            state = self.admissibility.automaton.step(state, sample)
+            violation = self.admissibility.violation(state, sample, k)
+            if violation is not None:
+                return violation, successors
+            previous = period[-1]
+        return None, successors
+
+    def _entries(
+        self, inp: MonitorInput, k: int, previous: Array, period: Array, gap: float, ttc: float
+    ) -> list[Sample]:
+        """Samples of the frames of period k (not its last) at which the ego enters a
+        region atom, in time order."""
+        road, f, dt = self.mission.road, self.config.frames_per_step, self.config.frame_dt
+
+        def sample(g: int, row: Array) -> Sample:
+            lane = int(lane_index(row[1], road.lane_width, road.lanes))
+            return Sample(inp.time + (g + 1) * dt, float(row[0]), lane, float(row[1]),
+                          float(row[3]), gap, ttc, float(row[4]))
+
+        rows = [previous, *period]
+        found: set[int] = set()
+        for atom in self.atoms:
+            held = [atom.holds(sample(0, row)) for row in rows]
+            for j in range(f - 1):
+                if held[j + 1] and not held[j]:
+                    found.add(j)
+                    break
+        return [sample((k - 1) * f + j, period[j]) for j in sorted(found)]
+
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        """The decision `rtaa.monitor.successor` would make, computed in numpy."""
+        start = time.perf_counter()
+        violation, successors = self.judge(inp, u_nom)
+        elapsed = time.perf_counter() - start
+        if violation is None:
+            return Decision(True, u_nom, u_nom, None, successors, elapsed)
+        return Decision(False, self.fallback.command(inp), u_nom, violation, successors, elapsed)
+
