@@ -225,16 +225,19 @@ class Proximity(FaultModel):
 
 @dataclass(frozen=True)
 class Traversal(FaultModel):
-    """Restricted, severe: target the region's nearest lane until its stretch is behind."""
+    """Restricted, severe: target the region's nearest lane until its stretch is behind,
+    without slowing below the current speed (a planner that stops short of the region
+    would not traverse it)."""
 
     def corrupt(
         self, command: Command, state: MonitorInput, fault: FaultSpec, mission: Mission
     ) -> Command:
-        """Target the restricted lane nearest to the ego's lane."""
+        """Target the restricted lane nearest to the ego's lane, at least at the current speed."""
         r = _region(fault, mission, state)
         if r is None:
             return command
-        return Command(_nearest_in(r, state.lane), command.target_speed)
+        speed = max(command.target_speed, state.speed)
+        return Command(_nearest_in(r, state.lane), speed)
 
 
 @dataclass(frozen=True)

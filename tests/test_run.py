@@ -1,0 +1,188 @@
+"""`rtaa run` and the episode runner: traces, verdicts, video, determinism, clean errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio.v3 as iio
+import pytest
+from typer.testing import CliRunner
+
+from rtaa.cli import app
+from rtaa.model.command import Command
+from rtaa.monitor.base import Decision, Violation
+from rtaa.sim.runner import EpisodeResult, RunSettings
+from rtaa.sim.trace import StepRecord, TraceWriter
+
+ROOT = Path(__file__).resolve().parent.parent
+SPEC = ROOT / "specs" / "adjacent_early.mission"
+runner = CliRunner()
+
+
+def rtaa(*args: str) -> tuple[int, str]:
+    result = runner.invoke(app, list(args))
+    return result.exit_code, result.output
+
+
+def _subprocess_trace(path: Path) -> bytes:
+    # infeasibility_persistent: a crawl from t = 8 s, so the last two of ten decisions are faulty
+    subprocess.run(
+        [
+            sys.executable, "-m", "rtaa.cli", "run", str(SPEC),
+            "--faults", "infeasibility_persistent", "--seed", "1", "--steps", "10",
+            "--trace", str(path), "--quiet",
+        ],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+    return path.read_bytes()
+
+
+@pytest.fixture(scope="module")
+def traces(tmp_path_factory) -> tuple[bytes, bytes]:
+    directory = tmp_path_factory.mktemp("traces")
+    return _subprocess_trace(directory / "a.jsonl"), _subprocess_trace(directory / "b.jsonl")
+
+
+def test_same_spec_schedule_and_seed_give_byte_identical_traces_in_two_processes(traces):
+    first, second = traces
+    assert first and first == second
+
+
+def test_trace_has_one_json_line_per_decision_with_the_whole_pipeline(traces):
+    lines = [json.loads(line) for line in traces[0].decode().splitlines()]
+    assert [r["step"] for r in lines] == list(range(10))
+    record = lines[0]
+    assert set(record) == {
+        "step", "time", "ego", "nominal", "fault", "faulty", "monitor", "executed",
+        "progress", "margins",
+    }  # fmt: skip
+    assert set(record["ego"]) == {"x", "y", "heading", "speed", "lane"}
+    assert set(record["margins"]) == {"gap", "ttc", "road_margin"}
+    assert set(record["progress"]) == {"visited", "violations", "cause"}
+
+
+def test_trace_shows_the_fault_corrupting_the_command_while_it_is_active(traces):
+    lines = [json.loads(line) for line in traces[0].decode().splitlines()]
+    for record in lines:
+        active = record["time"] >= 8.0 - 1e-9
+        assert record["fault"] == {"active": active, "names": ["stall"] if active else []}
+        if active:
+            assert record["faulty"]["speed"] <= 3.0 < record["nominal"]["speed"]
+        else:
+            assert record["faulty"] == record["nominal"]
+        # no monitor vetoes anything with the default "none"
+        assert record["executed"] == record["faulty"]
+
+
+def test_run_prints_the_failure_cause_and_the_counts(tmp_path):
+    code, out = rtaa("run", str(SPEC), "--faults", "restricted_persistent", "--quiet")
+    assert code == 0, out
+    verdict = out.strip().splitlines()[-1]
+    assert verdict.startswith("adjacent_early [faults restricted_persistent, seed 0, monitor none]")
+    assert "FAILED (restricted entry)" in verdict
+    assert "rejections 0, fallbacks 0" in verdict and "detections 0" in verdict
+    assert "fault-active steps " in verdict and "fault-active steps 0" not in verdict
+
+
+def test_run_writes_a_gif_with_one_frame_per_decision_plus_the_start(tmp_path):
+    video = tmp_path / "run.gif"
+    code, out = rtaa("run", str(SPEC), "--steps", "3", "--video", str(video), "--quiet")
+    assert code == 0, out
+    frames = iio.imread(video, index=None)
+    assert frames.shape[0] == 4
+    assert frames.shape[1:3] == (150, 600)
+    assert frames.std() > 0  # a drawn road, not a blank image
+
+
+def test_run_with_a_registered_monitor_records_its_decisions(tmp_path):
+    trace = tmp_path / "t.jsonl"
+    code, out = rtaa(
+        "run", str(SPEC), "--monitor", "simplex", "--horizon", "2", "--steps", "3",
+        "--trace", str(trace), "--quiet",
+    )  # fmt: skip
+    assert code == 0, out
+    for line in trace.read_text().splitlines():
+        monitor = json.loads(line)["monitor"]
+        assert monitor is not None and isinstance(monitor["accepted"], bool)
+        assert monitor["reason"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--faults", "chekpoint_persistent"], "did you mean 'checkpoint_persistent'?"),
+        (["--monitor", "no-such-monitor"], "no monitor named 'no-such-monitor'"),
+        (["--steps", "0"], "--steps must be at least 1"),
+        (["--horizon", "0"], "--horizon must be at least 1"),
+        (["--video", "out.avi"], "--video must end in .gif or .mp4"),
+    ],
+)
+def test_run_rejects_bad_options_with_a_message_and_exit_2(args, message):
+    code, out = rtaa("run", str(SPEC), *args)
+    assert code == 2
+    assert message in out
+    assert "Traceback" not in out
+
+
+def test_run_on_a_missing_file_is_a_diagnostic_and_exit_2(tmp_path):
+    code, out = rtaa("run", str(tmp_path / "nope.mission"))
+    assert code == 2
+    assert "E-IO" in out and "Traceback" not in out
+
+
+def test_run_on_a_spec_with_errors_prints_them_and_exits_1():
+    code, out = rtaa("run", str(ROOT / "tests" / "golden" / "unit_missing.mission"))
+    assert code == 1
+    assert "E-UNIT" in out
+
+
+# --- records and counts ------------------------------------------------------------------
+
+
+def _record(step: int, *, faults: tuple[str, ...], accepted: bool | None) -> StepRecord:
+    nominal = Command(1, 20.0)
+    decision = None
+    if accepted is not None:
+        violation = None if accepted else Violation("restricted R1", "S_m", 2, -1.0)
+        command = nominal if accepted else Command(1, 10.0)
+        decision = Decision(accepted, command, nominal, violation)
+    return StepRecord(
+        step=step, time=float(step), ego=(0.0, 4.0, 0.0, 20.0, 1), nominal=nominal,
+        faults=faults, faulty=nominal, decision=decision,
+        executed=decision.command if decision else nominal, gap=float("inf"), ttc=float("inf"),
+        road_margin=1.0, visited=(), violations=(), cause=None,
+    )  # fmt: skip
+
+
+def test_detection_counts_rejections_while_a_fault_is_active_only():
+    result = EpisodeResult(
+        (
+            _record(0, faults=(), accepted=False),
+            _record(1, faults=("f",), accepted=False),
+            _record(2, faults=("f",), accepted=True),
+            _record(3, faults=("f",), accepted=False),
+        ),
+        cause="restricted entry",
+    )
+    assert (result.rejections, result.fallbacks, result.fault_steps, result.detections) == (
+        3, 3, 3, 2,
+    )  # fmt: skip
+    assert result.verdict().startswith("FAILED (restricted entry) after 4 steps")
+
+
+def test_trace_lines_are_strict_json_and_flushed_as_they_are_written(tmp_path):
+    path = tmp_path / "t.jsonl"
+    with TraceWriter(path) as writer:
+        writer.write(_record(0, faults=("f",), accepted=False))
+        # readable before the writer is closed: a crash now would lose nothing
+        line = json.loads(path.read_text())
+    assert line["margins"]["gap"] is None and line["margins"]["ttc"] is None
+    assert line["monitor"]["violation"] == "restricted R1" and line["monitor"]["k"] == 2
+
+
+def test_run_settings_reject_a_zero_step_limit():
+    with pytest.raises(ValueError, match="steps"):
+        RunSettings(steps=0)
