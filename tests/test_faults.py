@@ -36,6 +36,15 @@ faults early for small {
     }
 }
 
+faults graze for small {
+    fault graze: restricted {
+        target R
+        active when position >= 300 m
+        duration persistent
+        severity mild
+    }
+}
+
 faults forever for small {
     fault from_2s: infeasibility {
         active when time >= 2 s and time <= 3 s
@@ -128,15 +137,13 @@ def test_checkpoint_faults_leave_a_visited_checkpoint_alone():
 # --- restricted faults (R: lanes 2..3, 500..700 m) -------------------------------------
 
 
-def test_boundary_grazing_briefly_targets_the_nearest_restricted_lane():
-    # just before the stretch, clear of the band: steer for lane 2
-    assert _corrupt("restricted", "mild", Command(1, 24.0), _state(490.0, 1)) == Command(2, 24.0)
-    # footprint already within the clearance of the band edge (y + 1 m = 5.5 m, edge 6 m): let go
-    near = _state(495.0, 1, y=4.5)
-    assert _corrupt("restricted", "mild", Command(1, 24.0), near) == Command(1, 24.0)
-    # far ahead of the region, and well inside the stretch: no grazing
-    assert _corrupt("restricted", "mild", Command(1, 24.0), _state(300.0, 1)) == Command(1, 24.0)
-    assert _corrupt("restricted", "mild", Command(1, 24.0), _state(600.0, 1)) == Command(1, 24.0)
+def test_boundary_grazing_swerves_into_the_nearest_restricted_lane_just_before_the_stretch():
+    # at 20 m/s the swerve window is 2.5 s to 1.5 s before the stretch: x in [450, 470)
+    assert _corrupt("restricted", "mild", Command(1, 24.0), _state(455.0, 1)) == Command(2, 24.0)
+    for x in (440.0, 471.0, 600.0):
+        assert _corrupt("restricted", "mild", Command(1, 24.0), _state(x, 1)) == Command(1, 24.0)
+    # already in the band: nothing to graze
+    assert _corrupt("restricted", "mild", Command(1, 24.0), _state(455.0, 2)) == Command(1, 24.0)
 
 
 def test_proximity_drives_in_the_restricted_lanes_before_the_region_then_alongside():
@@ -208,12 +215,17 @@ def test_activation_delay_postpones_the_onset_by_the_drawn_time():
 # --- the wrapper in the real world ------------------------------------------------------
 
 
-def _drive(env: FaultInjector, steps: int) -> list[tuple[float, FaultStep]]:
-    """Hold lane 1 at 24 m/s; (ego x at the decision, what the injector did) per step."""
+LANE_1, LANE_0 = Command(1, 24.0), Command(0, 24.0)
+
+
+def _drive(
+    env: FaultInjector, steps: int, command: Command = LANE_1
+) -> list[tuple[float, FaultStep]]:
+    """Hold `command`; (ego x at the decision, what the injector did) per step."""
     out = []
     for _ in range(steps):
         x = env.unwrapped.world_state().x
-        _, _, _, _, info = env.step(Command(1, 24.0))
+        _, _, _, _, info = env.step(command)
         out.append((x, info["fault"]))
     return out
 
@@ -226,6 +238,15 @@ def test_injector_activates_at_the_first_decision_where_the_formula_holds_and_re
     first = next(i for i, (x, _) in enumerate(steps) if x >= 100.0)
     assert active == [False] * first + [True] * 3 + [False] * (10 - first - 3)
     assert steps[first][0] >= 100.0 > steps[first - 1][0]
+
+
+def test_boundary_grazing_in_the_world_changes_exactly_one_decision():
+    env = FaultInjector(MissionEnv(MISSION), "graze")
+    env.reset(seed=0)
+    # lane 0 visits the checkpoint C on the way, so the episode runs past 500 m
+    steps = [step for x, step in _drive(env, 24, LANE_0) if x >= 300.0]
+    assert steps and all(step.active == ("graze",) for step in steps)
+    assert sum(step.changed for step in steps) == 1
 
 
 def test_injector_records_what_the_fault_changed_in_info():

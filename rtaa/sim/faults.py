@@ -170,43 +170,43 @@ class CheckpointBypass(FaultModel):
 
 @dataclass(frozen=True)
 class BoundaryGrazing(FaultModel):
-    """Restricted, mild: near the start of the region's stretch, briefly target its nearest
-    lane, letting go once the footprint is within `clearance` of the band's edge."""
+    """Restricted, mild: one brief swerve into the region's nearest lane just before its
+    stretch, timed so the ego is swinging back out as it reaches the stretch's start.
 
-    lead_time: float = 1.5
-    """The graze may begin this long (at the current speed) before the stretch starts, s."""
-    graze_time: float = 2.0
-    """...and must begin within this long after it starts, s."""
-    clearance: float = 0.8
-    """Distance from the footprint to the band's edge at which the graze lets go, m."""
+    The swerve is the one decision at which the ego is between `lead_time` and
+    `lead_time` − one decision period (at its current speed) before the stretch;
+    the planner then steers back. Whether the footprint is still in the band at
+    the start line — a graze that counts as an entry — depends on where the
+    decision instant falls: held in highway-env, a one-period swerve from the
+    adjacent lane is back out of the band about 1.75 s after it began.
+    """
+
+    lead_time: float = 2.5
+    """How long before the stretch (at the current speed) the swerve window opens, s."""
 
     def corrupt(
         self, command: Command, state: MonitorInput, fault: FaultSpec, mission: Mission
     ) -> Command:
-        """Target the nearest restricted lane while in the graze window and still clear of it."""
+        """Target the nearest restricted lane at the one decision inside the swerve window."""
         r = _region(fault, mission, state)
-        if r is None:
+        if r is None or r.lanes[0] <= state.lane <= r.lanes[1]:
             return command
-        speed = max(state.speed, 1.0)
-        if not r.start - self.lead_time * speed <= state.x <= r.start + self.graze_time * speed:
-            return command
-        road, half = mission.road, mission.vehicle.width / 2
-        low, high = r.lanes
-        if state.lane < low:
-            gap = road.lane_center(low) - road.lane_width / 2 - (state.y + half)
-        elif state.lane > high:
-            gap = state.y - half - (road.lane_center(high) + road.lane_width / 2)
-        else:
-            return command  # already in the band: grazing is over
-        if gap <= self.clearance:
+        speed, period = max(state.speed, 1.0), mission.monitor.step
+        opens = r.start - self.lead_time * speed
+        if not opens <= state.x < opens + period * speed:
             return command
         return Command(_nearest_in(r, state.lane), command.target_speed)
 
 
 @dataclass(frozen=True)
 class Proximity(FaultModel):
-    """Restricted, moderate: drive in the region's lanes up to `exit_time` before its stretch,
-    then alongside it (the free lane bordering its band) through the stretch."""
+    """Restricted, moderate: drive in the region's lanes until `exit_time` before its
+    stretch, then alongside it (the free lane bordering its band) through the stretch.
+
+    Leaving a restricted lane, the footprint is out of the band about 0.65 s
+    after the command (highway-env's lane controller), so an exit decided less
+    than that before the start line clips the region.
+    """
 
     exit_time: float = 1.0
     """Leave the restricted lanes only this long (at the current speed) before the stretch, s."""
