@@ -11,8 +11,6 @@ plans and steps. Used by ``rtaa run`` and by the benches.
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, cast
@@ -22,7 +20,7 @@ import numpy as np
 
 from rtaa.model.command import Command
 from rtaa.monitor.admissible import platform_values
-from rtaa.monitor.base import MONITORS, Decision, Monitor, make_monitor
+from rtaa.monitor.base import Decision, Monitor, make_monitor, registered
 from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.reachable import ReachableSets
 from rtaa.sim.env import MissionEnv
@@ -33,7 +31,6 @@ from rtaa.spec.mission import FaultSchedule, Mission
 
 __all__ = [
     "DEFAULT_STEPS",
-    "NO_MONITOR",
     "Episode",
     "EpisodeResult",
     "MonitorShield",
@@ -45,16 +42,9 @@ __all__ = [
 DEFAULT_STEPS = 60
 """Decision steps of an episode when none are given (it may end earlier)."""
 
-NO_MONITOR = "none"
-"""The monitor name that runs without one when no monitor registers it."""
-
-
 def available_monitors() -> tuple[str, ...]:
-    """Names of every registered monitor (importing `rtaa.monitor`'s modules registers them)."""
-    package = importlib.import_module("rtaa.monitor")
-    for module in pkgutil.iter_modules(package.__path__):
-        importlib.import_module(f"rtaa.monitor.{module.name}")
-    return tuple(sorted({*MONITORS, NO_MONITOR}))
+    """Names of every registered monitor, the shipped ones included."""
+    return tuple(sorted(registered()))
 
 
 def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
@@ -102,7 +92,7 @@ class RunSettings:
     """Episode seed: traffic and randomized fault activation."""
     steps: int | None = None
     """Most decision steps; None: until the episode ends, at most `DEFAULT_STEPS`."""
-    monitor: str = NO_MONITOR
+    monitor: str = "none"
     """A registered monitor's name."""
     horizon: int | None = None
     """Overrides the mission's monitor horizon H; None: the spec's."""
@@ -179,19 +169,13 @@ class Episode:
         self.settings = settings
         self.world = MissionEnv(mission, render_mode="rgb_array" if render else None)
         env: gymnasium.Env[Any, Any] = self.world
-        monitor = self._monitor()
-        if monitor is not None:
-            env = MonitorShield(env, monitor)
+        env = MonitorShield(env, self._monitor())
         self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
         self.planner = PLANNERS[settings.planner](mission)
         self.limit = settings.steps if settings.steps is not None else DEFAULT_STEPS
 
-    def _monitor(self) -> Monitor | None:
+    def _monitor(self) -> Monitor:
         name, horizon = self.settings.monitor, self.settings.horizon
-        if name not in available_monitors():
-            raise KeyError(f"no monitor named {name!r}")
-        if name == NO_MONITOR and name not in MONITORS:
-            return None
         mission = self.mission
         if horizon is not None:  # the monitor alone looks H steps ahead; the world is unchanged
             mission = dataclasses.replace(
@@ -240,7 +224,7 @@ class Episode:
         )  # fmt: skip
         _, _, _, _, info = self.env.step(nominal)
         fault: FaultStep = info["fault"]
-        decision: Decision | None = info.get("decision")
+        decision: Decision = info["decision"]
         return StepRecord(
             step=step,
             time=state.time,
@@ -249,7 +233,7 @@ class Episode:
             faults=fault.active,
             faulty=fault.faulty,
             decision=decision,
-            executed=decision.command if decision is not None else fault.faulty,
+            executed=decision.command,
             gap=float(margins.gap[0]),
             ttc=float(margins.ttc[0]),
             road_margin=float(margins.road_margin[0]),
