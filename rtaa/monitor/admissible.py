@@ -114,7 +114,7 @@ def _worst_ttc(
     x_near = np.maximum(sets.x_low, ex)
     can = counts & (sets.x_high > ex) & (x_near <= nearest_other)
     closing = ev - sets.speed_low
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         times = np.maximum(x_near - ex - car.length, 0.0) / closing
     times = np.where(can & (closing > 0), times, np.inf)
     return np.min(times, axis=-1, initial=np.inf)

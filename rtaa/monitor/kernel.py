@@ -402,13 +402,16 @@ class AdmissibilityKernel:
     def load(self, inp: MonitorInput, target_lane: float, target_speed: float) -> None:
         """Copy the ego, the command and the other vehicles of `inp` into the buffers.
 
-        Raises ValueError when `inp` holds more vehicles than `slots`.
+        Raises ValueError when `inp` holds more vehicles than `slots`, or when the
+        other vehicles' arrays differ in length.
         """
         ego = self._ego
         ego[0], ego[1], ego[2], ego[3], ego[4] = inp.x, inp.y, inp.heading, inp.speed, inp.fuel
         self._command[0], self._command[1] = target_lane, target_speed
         o, others = inp.others, self._others
         n = len(o)
+        if not (o.y.shape[0] == o.vx.shape[0] == o.speed.shape[0] == o.heading.shape[0] == n):
+            raise ValueError("the other vehicles' arrays differ in length")
         if n > self.slots:
             raise ValueError(f"{n} other vehicles, but the kernel has {self.slots} slots")
         others[0, :n] = o.x

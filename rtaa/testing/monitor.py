@@ -6,8 +6,9 @@ within a few periods' travel, so successors cross them), on or between lane
 centres, with a plausible heading and speed; 0–8 other vehicles around it,
 some close enough to matter; and mission progress z_t that is *consistent*:
 the mission automaton is stepped along a drawn history from the start to the
-ego's position (lanes, times and fuel along the way), so visited checkpoints,
-missed ones, elapsed time and fuel used agree with each other. With
+ego's position (lanes, times and fuel along the way; each checkpoint passed is
+mostly visited), so visited checkpoints, missed ones, elapsed time and fuel
+used agree with each other. With
 ``non_finite=True`` exactly one number of the input (an ego field, time, fuel,
 or one entry of one of the other vehicles' arrays) is NaN, +inf or −inf.
 
@@ -109,20 +110,29 @@ def _progress(draw: st.DrawFn, mission: Mission, x: float, lane: int, y: float, 
         st.floats(0.9, 1.5).map(lambda f: f * distance * mission.vehicle.fuel_per_distance(cruise))
         | st.floats(0.0, 1.2 * budget_fuel)
     )
-    steps = draw(st.integers(2, 10))
+    # The history: a few points along the way, plus a visit of each checkpoint
+    # passed so far, which is mostly made (as a planner would) and sometimes not.
+    start = mission.start.position
+    points: list[tuple[float, int | None]] = [
+        (start + i / 4 * distance, None) for i in range(1, 4)
+    ]
+    for c in mission.checkpoints:
+        if c.start <= x and draw(st.integers(0, 3)) > 0:
+            points.append(((c.start + min(c.end, x)) / 2, c.lane))
+    points.sort(key=lambda point: point[0])
     state = automaton.initial()
     history_lane = mission.start.lane
-    for i in range(1, steps + 1):
-        share = i / steps
-        if i == steps:
-            history_lane, hy = lane, y
+    for position, visit_lane in [*points, (x, lane)]:
+        if visit_lane is not None:
+            history_lane = visit_lane
         else:
             history_lane = draw(st.sampled_from([history_lane, *_lanes_named(mission)]))
-            hy = road.lane_center(history_lane)
+        share = (position - start) / distance if distance > 0 else 1.0
+        hy = y if position == x else road.lane_center(history_lane)
         sample = Sample(
             time=share * time,
-            position=mission.start.position + share * distance,
-            lane=history_lane,
+            position=position,
+            lane=lane if position == x else history_lane,
             y=hy,
             speed=speed,
             fuel=share * fuel,

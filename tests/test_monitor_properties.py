@@ -1,0 +1,225 @@
+"""The laws of the successor-safe monitor and its variants, on random missions and states.
+
+(a) Table I: accept ⇔ every predicted successor is in S_p and in S_m — judged by
+an independent evaluation of the successors the decision returns;
+(b) monotone in H; (c) fail-safe on NaN/inf; (d) platform-only never rejects for
+a mission predicate; (e) current-state never rejects a state in S_m; and the
+compiled monitor decides as the plain numpy reference does.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import strategies as st
+
+from rtaa.model.platform import lane_index
+from rtaa.monitor.admissible import (
+    MissionAdmissibility,
+    mission_violation,
+    platform_values,
+    region_atoms,
+)
+from rtaa.monitor.base import Decision
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
+from rtaa.monitor.reachable import reachable_sets
+from rtaa.monitor.successor import (
+    CurrentStateMonitor,
+    PlatformOnlyMonitor,
+    SuccessorSafeMonitor,
+)
+from rtaa.spec.compile import load_mission
+from rtaa.spec.formula import Sample
+from rtaa.spec.mission import Mission
+from rtaa.testing.missions import missions
+from rtaa.testing.monitor import commands, monitor_inputs
+
+SPECS = Path(__file__).resolve().parents[1] / "specs"
+SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
+MISSIONS = st.sampled_from(SHIPPED) | missions()
+LAWS = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+
+_monitors: dict[tuple[int, str, int], object] = {}
+
+
+def monitor(kind: type, mission: Mission, horizon: int | None = None):
+    """One monitor per (mission, kind, H), on CasADi's virtual machine (no C build)."""
+    key = (id(mission), kind.__name__, horizon or 0)
+    if key not in _monitors or _monitors[key].mission is not mission:  # type: ignore[attr-defined]
+        options = {} if kind is CurrentStateMonitor else {"horizon": horizon, "jit": False}
+        _monitors[key] = kind(mission, **options)
+    return _monitors[key]
+
+
+def verdicts(
+    mission: Mission, judge: SuccessorSafeMonitor, inp: MonitorInput, decision: Decision
+) -> tuple[list[tuple[bool, bool]], float]:
+    """(x̂_k ∈ S_p, (x̂_k, ẑ_k) ∈ S_m) for k = 1..H, and the S_p margin nearest 0.
+
+    Evaluated from the decision's successors and the monitor's predicted frames
+    with the numpy definitions of rtaa.monitor.admissible/reachable, stepping
+    the automaton on the entry frames as the spec of the monitor says — not with
+    the compiled kernel that made the decision.
+    """
+    kernel, road, u_nom = judge.kernel, mission.road, decision.nominal
+    f, dt, horizon = kernel.frames_per_step, kernel.config.frame_dt, judge.horizon
+    frames, successors = kernel.frames.copy(), decision.successors
+    assert successors is not None
+    np.testing.assert_array_equal(successors, frames[f - 1 :: f])
+    times = f * dt * np.arange(1, horizon + 1)
+    sets = reachable_sets(inp.others, times, road.speed_limit, judge.traffic)
+    check = MissionAdmissibility(mission)
+    state = check.state_of(inp)
+    assert state is not None
+
+    def lane(y: float) -> int:
+        return int(lane_index(y, road.lane_width, road.lanes))
+
+    previous = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])
+    out, nearest = [], math.inf
+    for k in range(1, horizon + 1):
+        x, y, _, v, fuel = successors[k - 1]
+        values = platform_values(mission, x, y, v, u_nom.target_lane, sets.at(k - 1))
+        margins = values.margins(mission)[:, 0]
+        # Margins exactly 0 (a gap of 0 against a limit of 0) are exact in both
+        # evaluations; only tiny non-zero ones could fall either side by rounding.
+        tiny = np.abs(margins[margins != 0])
+        nearest = min(nearest, float(np.min(tiny, initial=math.inf)))
+        gap, ttc = float(values.gap[0]), float(values.ttc[0])
+        period = frames[(k - 1) * f : k * f]
+        rows = [previous, *period]
+        entries = set()
+        for atom in region_atoms(mission):
+            held = [atom.holds(Sample(0.0, r[0], lane(r[1]), r[1], r[3])) for r in rows]
+            entries |= {next((j for j in range(f - 1) if held[j + 1] and not held[j]), f)}
+        for j in sorted(entries - {f}):
+            r = period[j]
+            g = (k - 1) * f + j
+            sample = Sample(inp.time + (g + 1) * dt, r[0], lane(r[1]), r[1], r[3], gap, ttc, r[4])
+            state = check.automaton.step(state, sample)
+        sample = Sample(inp.time + k * f * dt, x, lane(y), y, v, gap, ttc, fuel)
+        state = check.automaton.step(state, sample)
+        out.append((bool(np.all(margins >= 0)), mission_violation(mission, state, sample) is None))
+        previous = period[-1]
+    return out, nearest
+
+
+# --- (a) Table I ------------------------------------------------------------------
+
+
+@settings(LAWS, max_examples=150)
+@given(data=st.data())
+def test_table_i_accepts_exactly_when_every_successor_is_platform_safe_and_feasible(data):
+    mission = data.draw(MISSIONS)
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    judge = monitor(SuccessorSafeMonitor, mission)
+    decision = judge.decide(inp, u_nom)
+    per_k, nearest = verdicts(mission, judge, inp, decision)
+    assume(nearest > 1e-7)  # a margin at 0 up to rounding is either side of it
+    safe, feasible = all(sp for sp, _ in per_k), all(sm for _, sm in per_k)
+    event(f"Table I: {'safe' if safe else 'unsafe'} & {'feasible' if feasible else 'infeasible'}")
+    assert decision.accepted == (safe and feasible)
+    if decision.accepted:
+        assert decision.command == u_nom and decision.violation is None
+        return
+    first = next(k for k, (sp, sm) in enumerate(per_k, start=1) if not (sp and sm))
+    assert decision.violation is not None and decision.violation.step == first
+    assert decision.violation.region == ("S_p" if not per_k[first - 1][0] else "S_m")
+    assert decision.command == judge.fallback.command(inp)
+
+
+# --- (b) monotone in H ------------------------------------------------------------
+
+
+@LAWS
+@given(data=st.data())
+def test_a_command_rejected_at_horizon_h_is_rejected_the_same_way_at_every_longer_one(data):
+    mission = data.draw(MISSIONS)
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    decisions = [monitor(SuccessorSafeMonitor, mission, h).decide(inp, u_nom)
+                 for h in (1, 2, 4, 6, 8)]
+    for shorter, longer in itertools.pairwise(decisions):
+        if not shorter.accepted:
+            assert not longer.accepted
+            assert longer.violation == shorter.violation
+
+
+# --- (c) fail-safe ------------------------------------------------------------------
+
+
+@LAWS
+@given(data=st.data())
+def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(data):
+    mission = data.draw(MISSIONS)
+    if data.draw(st.booleans()):
+        inp, u_nom = data.draw(monitor_inputs(mission, non_finite=True)), data.draw(
+            commands(mission))
+    else:
+        inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(
+            commands(mission, non_finite=True))
+    for kind in (SuccessorSafeMonitor, PlatformOnlyMonitor, CurrentStateMonitor):
+        decision = monitor(kind, mission).decide(inp, u_nom)
+        assert not decision.accepted
+        assert decision.violation is not None and decision.violation.region == "input"
+        assert decision.command.is_finite()
+        assert 0 <= decision.command.target_lane < mission.road.lanes
+
+
+# --- (d), (e) the diagnostic variants -------------------------------------------------
+
+
+@LAWS
+@given(data=st.data())
+def test_platform_only_rejects_only_for_platform_predicates_and_exactly_when_unsafe(data):
+    mission = data.draw(MISSIONS)
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    judge = monitor(PlatformOnlyMonitor, mission)
+    decision = judge.decide(inp, u_nom)
+    per_k, nearest = verdicts(mission, judge, inp, decision)
+    assume(nearest > 1e-7)
+    assert decision.accepted == all(sp for sp, _ in per_k)
+    if not decision.accepted:
+        assert decision.violation is not None and decision.violation.region == "S_p"
+
+
+@LAWS
+@given(data=st.data())
+def test_current_state_never_rejects_a_command_whose_current_state_is_in_s_m(data):
+    mission = data.draw(MISSIONS)
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    decision = monitor(CurrentStateMonitor, mission).decide(inp, u_nom)
+    road = mission.road
+    now = Sample(inp.time, inp.x, int(lane_index(inp.y, road.lane_width, road.lanes)), inp.y,
+                 inp.speed, fuel=inp.fuel)
+    assert inp.mission_state is not None
+    in_s_m = mission_violation(mission, inp.mission_state, now) is None  # type: ignore[arg-type]
+    event(f"current state {'in' if in_s_m else 'outside'} S_m")
+    assert decision.accepted == in_s_m
+    assert decision.successors is None
+
+
+# --- the compiled monitor against its numpy twin ------------------------------------
+
+
+@LAWS
+@given(data=st.data())
+def test_compiled_monitor_decides_as_the_numpy_reference(data):
+    mission = data.draw(MISSIONS)
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    compiled = monitor(SuccessorSafeMonitor, mission).decide(inp, u_nom)
+    reference = NumpyReferenceMonitor(mission).decide(inp, u_nom)
+    assert compiled.successors is not None and reference.successors is not None
+    # Near standstill highway-env's steering law divides by a speed floored at
+    # 0.01 m/s, which magnifies rounding; positions still agree to a millimetre.
+    np.testing.assert_allclose(compiled.successors, reference.successors, atol=1e-3)
+    assert compiled.accepted == reference.accepted
+    if compiled.violation is not None and reference.violation is not None:
+        a, b = compiled.violation, reference.violation
+        assert (a.predicate, a.region, a.step) == (b.predicate, b.region, b.step)

@@ -1,0 +1,289 @@
+"""The successor-safe monitor on chosen situations: Table I row by row, entries between
+successors, its options, its explanations, fail-safe, and the monitor checker."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtaa.fallback import make_fallback
+from rtaa.model.command import Command
+from rtaa.model.reference import reference_frame, reference_successors
+from rtaa.monitor.base import MONITORS, make_monitor
+from rtaa.monitor.check import check_monitor
+from rtaa.monitor.inputs import MonitorInput, OtherVehicles
+from rtaa.monitor.kernel import model_config
+from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
+from rtaa.monitor.successor import (
+    CurrentStateMonitor,
+    PlatformOnlyMonitor,
+    SuccessorSafeMonitor,
+)
+from rtaa.spec.automaton import MissionAutomaton, MissionState
+from rtaa.spec.compile import load_mission
+from rtaa.spec.formula import Sample
+from rtaa.spec.mission import (
+    Budget,
+    Checkpoint,
+    Goal,
+    Mission,
+    PlatformLimits,
+    RestrictedRegion,
+    Road,
+    StartState,
+)
+
+SPECS = Path(__file__).resolve().parents[1] / "specs"
+
+MISSION = Mission(
+    name="rows",
+    road=Road(lanes=4, length=1000.0, speed_limit=30.0),
+    start=StartState(lane=1, position=0.0, speed=25.0),
+    goal=Goal(900.0),
+    checkpoints=(Checkpoint("A", 0, 300.0, 360.0),),
+    budget=Budget(time=60.0, fuel=1.0),
+    platform=PlatformLimits(gap=5.0, ttc=1.5, road_margin=0.5),
+)
+FREE = OtherVehicles.from_rows([])
+
+
+def situation(mission: Mission, x: float, lane: int, others: OtherVehicles = FREE,
+              speed: float = 25.0) -> MonitorInput:
+    """The ego at x in `lane` after driving there in that lane at `speed`."""
+    automaton = MissionAutomaton.from_mission(mission)
+    y = mission.road.lane_center(lane)
+    time = (x - mission.start.position) / speed
+    fuel = mission.vehicle.fuel_per_distance(speed) * x
+    state = automaton.step(automaton.initial(), Sample(time, x, lane, y, speed, fuel=fuel))
+    return MonitorInput(
+        time=time, fuel=fuel, x=x, y=y, heading=0.0, speed=speed, lane=lane, target_lane=lane,
+        target_speed=speed, others=others, visited=automaton.visited(state),
+        goal_reached=False, mission_state=state,
+    )
+
+
+def leader(x: float, lane: int, speed: float) -> OtherVehicles:
+    return OtherVehicles.from_rows([(x, 4.0 * lane, speed, speed, 0.0, lane)])
+
+
+@pytest.fixture(scope="module")
+def rtaa() -> SuccessorSafeMonitor:
+    return SuccessorSafeMonitor(MISSION, jit=False)
+
+
+@pytest.fixture(scope="module")
+def platform_only() -> PlatformOnlyMonitor:
+    return PlatformOnlyMonitor(MISSION, jit=False)
+
+
+# --- Table I, one row at a time -------------------------------------------------------
+
+
+def rows_of(rtaa, inp, u_nom):
+    """(all successors in S_p, all in S_m), judged by the numpy reference with one of
+    the two checks switched off, and rtaa's decision."""
+    only_sp = NumpyReferenceMonitor(MISSION, checks_mission=False)
+    only_sm = NumpyReferenceMonitor(MISSION, checks_platform=False)
+    safe = only_sp.judge(inp, u_nom)[0] is None
+    feasible = only_sm.judge(inp, u_nom)[0] is None
+    return safe, feasible, rtaa.decide(inp, u_nom)
+
+
+def test_accepts_a_platform_safe_feasible_command(rtaa):
+    inp = situation(MISSION, 200.0, 0)
+    safe, feasible, decision = rows_of(rtaa, inp, Command(0, 25.0))
+    assert (safe, feasible) == (True, True)
+    assert decision.accepted and decision.command == Command(0, 25.0)
+
+
+def test_rejects_a_platform_safe_command_that_skips_a_checkpoint(rtaa):
+    inp = situation(MISSION, 330.0, 1)  # inside A's stretch, one lane off
+    safe, feasible, decision = rows_of(rtaa, inp, Command(1, 25.0))
+    assert (safe, feasible) == (True, False)
+    assert not decision.accepted
+    assert decision.violation is not None and decision.violation.region == "S_m"
+    assert decision.violation.predicate == "checkpoint A missed"
+
+
+def test_rejects_a_feasible_command_that_closes_on_a_slow_leader(rtaa):
+    inp = situation(MISSION, 100.0, 0, others=leader(130.0, 0, 12.0))
+    safe, feasible, decision = rows_of(rtaa, inp, Command(0, 25.0))
+    assert (safe, feasible) == (False, True)
+    assert not decision.accepted
+    assert decision.violation is not None and decision.violation.region == "S_p"
+
+
+def test_rejects_an_unsafe_command_that_also_skips_a_checkpoint(rtaa):
+    inp = situation(MISSION, 330.0, 1, others=leader(345.0, 1, 10.0))
+    safe, feasible, decision = rows_of(rtaa, inp, Command(1, 25.0))
+    assert (safe, feasible) == (False, False)
+    assert not decision.accepted
+    assert decision.violation is not None and decision.violation.step == 1
+
+
+# --- what the decision says -----------------------------------------------------------
+
+
+def test_rejection_names_predicate_step_margin_successors_and_runs_the_fallback(rtaa):
+    inp = situation(MISSION, 100.0, 0, others=leader(130.0, 0, 12.0))
+    decision = rtaa.decide(inp, Command(0, 25.0))
+    assert decision.violation is not None
+    assert decision.violation.predicate in ("gap", "ttc")
+    assert 1 <= decision.violation.step <= rtaa.horizon and decision.violation.margin < 0
+    assert decision.successors is not None and decision.successors.shape == (rtaa.horizon, 5)
+    assert decision.command == make_fallback("conservative", MISSION).command(inp)
+    assert decision.reason.startswith("rejected: ")
+    assert decision.elapsed > 0
+
+
+def test_successors_are_the_world_model_holding_the_command():
+    monitor = SuccessorSafeMonitor(MISSION, horizon=3, jit=False)
+    inp = situation(MISSION, 100.0, 1)
+    decision = monitor.decide(inp, Command(2, 28.0))
+    state = [inp.x, inp.y, inp.heading, inp.speed, inp.fuel]
+    expected = reference_successors(state, [2, 28.0], 3, model_config(MISSION))[0]
+    assert decision.successors is not None
+    np.testing.assert_allclose(decision.successors, expected, rtol=0, atol=1e-9)
+
+
+def test_horizon_option_overrides_the_spec_and_make_monitor_builds_it():
+    monitor = make_monitor("rtaa", MISSION, horizon=2, jit=False)
+    assert isinstance(monitor, SuccessorSafeMonitor) and monitor.horizon == 2
+    decision = monitor.decide(situation(MISSION, 100.0, 1), Command(1, 25.0))
+    assert decision.successors is not None and decision.successors.shape == (2, 5)
+
+
+def test_rejects_a_horizon_below_one():
+    with pytest.raises(ValueError, match="horizon"):
+        SuccessorSafeMonitor(MISSION, horizon=0, jit=False)
+
+
+def test_predicts_several_candidate_commands_in_one_call(rtaa):
+    inp = situation(MISSION, 100.0, 1)
+    candidates = np.array([[1, 25.0], [0, 20.0], [2, 10.0]])
+    predicted = rtaa.predict(inp, candidates)
+    state = [inp.x, inp.y, inp.heading, inp.speed, inp.fuel]
+    expected = reference_successors(np.tile(state, (3, 1)), candidates, rtaa.horizon,
+                                    model_config(MISSION))
+    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-9)
+
+
+def test_grows_its_kernel_when_more_vehicles_appear_than_the_mission_declares(rtaa):
+    rows = [(400.0 + 40.0 * i, 12.0, 30.0, 30.0, 0.0, 3) for i in range(30)]
+    decision = rtaa.decide(situation(MISSION, 100.0, 0, OtherVehicles.from_rows(rows)),
+                           Command(0, 25.0))
+    assert rtaa.kernel.slots >= 30
+    assert decision.accepted
+
+
+# --- entries between two successors -------------------------------------------------------
+
+SHORT = Mission(
+    name="short",
+    road=Road(lanes=3, length=1000.0, speed_limit=30.0),
+    start=StartState(lane=1, position=0.0, speed=25.0),
+    goal=Goal(900.0),
+    checkpoints=(Checkpoint("A", 1, 110.0, 115.0),),
+    restricted=(RestrictedRegion("R1", (2, 2), 160.0, 165.0),),
+)
+
+
+def all_frames_state(mission: Mission, inp: MonitorInput, command: Command, periods: int):
+    """The automaton after reading every simulated frame, as the world steps it."""
+    config, automaton = model_config(mission), MissionAutomaton.from_mission(mission)
+    state = inp.mission_state
+    row = np.array([[inp.x, inp.y, inp.heading, inp.speed, inp.fuel]])
+    for f in range(periods * config.frames_per_step):
+        row, _ = reference_frame(row, [[command.target_lane, command.target_speed]], config)
+        x, y, _, v, fuel = row[0]
+        lane = int(np.clip(np.ceil(y / 4.0 - 0.5), 0, mission.road.lanes - 1))
+        state = automaton.step(state, Sample(inp.time + (f + 1) * config.frame_dt, x, lane, y, v,
+                                             fuel=fuel))
+    return automaton, state
+
+
+def test_accepts_a_visit_of_a_checkpoint_shorter_than_one_period_of_travel():
+    # A spans 5 m; at 25 m/s the successors are 25 m apart (x = 125, 150, ...).
+    monitor = SuccessorSafeMonitor(SHORT, horizon=2, jit=False)
+    inp = situation(SHORT, 100.0, 1)
+    decision = monitor.decide(inp, Command(1, 25.0))
+    automaton, world = all_frames_state(SHORT, inp, Command(1, 25.0), 2)
+    assert automaton.visited(world) == frozenset({"A"})
+    assert decision.accepted, decision.reason
+
+
+def test_rejects_cutting_through_a_restricted_corner_between_two_successors():
+    # Moving into lane 2 while passing R1 (5 m long) between x = 150 and 175.
+    monitor = SuccessorSafeMonitor(SHORT, horizon=3, jit=False)
+    inp = situation(SHORT, 150.0, 1)
+    inp = dataclasses.replace(inp, mission_state=_visited_a(inp), visited=frozenset({"A"}))
+    decision = monitor.decide(inp, Command(2, 25.0))
+    automaton, world = all_frames_state(SHORT, inp, Command(2, 25.0), 3)
+    assert automaton.violations(world) == ("restricted R1",)
+    assert decision.violation is not None
+    assert decision.violation.predicate == "restricted R1" and decision.violation.step == 1
+
+
+def _visited_a(inp: MonitorInput) -> MissionState:
+    automaton = MissionAutomaton.from_mission(SHORT)
+    state = automaton.step(automaton.initial(), Sample(4.5, 112.0, 1, 4.0, 25.0))
+    return automaton.step(state, Sample(inp.time, inp.x, 1, inp.y, inp.speed, fuel=inp.fuel))
+
+
+# --- fail-safe ----------------------------------------------------------------------------
+
+
+def test_rejects_as_input_when_the_other_vehicles_arrays_disagree_in_length(rtaa):
+    broken = OtherVehicles(
+        x=np.array([150.0, 170.0]), y=np.array([0.0]), vx=np.array([20.0, 20.0]),
+        speed=np.array([20.0, 20.0]), heading=np.zeros(2), lane=np.zeros(2, dtype=int),
+    )
+    decision = rtaa.decide(situation(MISSION, 100.0, 0, broken), Command(0, 25.0))
+    assert not decision.accepted
+    assert decision.violation is not None and decision.violation.region == "input"
+
+
+def test_rejects_as_input_a_mission_state_of_another_mission(rtaa):
+    foreign = MissionState((0,), (0.0,))
+    inp = dataclasses.replace(situation(MISSION, 100.0, 0), mission_state=foreign)
+    decision = rtaa.decide(inp, Command(0, 25.0))
+    assert decision.violation is not None and decision.violation.region == "input"
+
+
+def test_rejects_infinite_fuel_even_when_only_checking_the_platform(platform_only):
+    inp = dataclasses.replace(situation(MISSION, 100.0, 0), fuel=math.inf)
+    decision = platform_only.decide(inp, Command(0, 25.0))
+    assert decision.violation is not None and decision.violation.region == "input"
+
+
+def test_current_state_monitor_rejects_once_the_checkpoint_is_already_missed():
+    monitor = CurrentStateMonitor(MISSION)
+    decision = monitor.decide(situation(MISSION, 380.0, 1), Command(0, 25.0))
+    assert decision.violation is not None
+    assert (decision.violation.predicate, decision.violation.step) == ("checkpoint A missed", 0)
+
+
+# --- the monitor contract ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("spec", sorted(p.name for p in SPECS.glob("*.mission")))
+@pytest.mark.parametrize("name", ["rtaa", "platform-only", "current-state"])
+def test_monitor_passes_the_monitor_checker_on_every_shipped_spec(name, spec):
+    check_monitor(MONITORS[name], load_mission(SPECS / spec))
+
+
+def test_compiled_kernel_decides_as_casadis_virtual_machine():
+    mission = load_mission(SPECS / "adjacent_early.mission")
+    compiled, interpreted = SuccessorSafeMonitor(mission), SuccessorSafeMonitor(mission, jit=False)
+    for x, lane, others in [(150.0, 0, FREE), (100.0, 1, leader(125.0, 1, 12.0)),
+                            (230.0, 1, FREE), (480.0, 1, leader(400.0, 2, 30.0))]:
+        inp = situation(mission, x, lane, others, speed=22.0)
+        for command in (Command(lane, 22.0), Command(min(lane + 1, 3), 25.0)):
+            a, b = compiled.decide(inp, command), interpreted.decide(inp, command)
+            assert (a.accepted, a.violation) == (b.accepted, b.violation)
+            assert a.successors is not None and b.successors is not None
+            np.testing.assert_allclose(a.successors, b.successors, rtol=0, atol=1e-9)
