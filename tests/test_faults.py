@@ -3,6 +3,8 @@ and what the wrapper records."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium
 import numpy as np
 import pytest
@@ -320,3 +322,9 @@ def test_injector_accepts_an_action_array_as_the_command():
     assert info["fault"].active == ("from_2s",)
     assert info["fault"].nominal == Command(1, 24.0)
     assert info["fault"].faulty.target_speed == pytest.approx(min(0.1 * 24.0, 3.0))
+
+
+def test_docs_describe_every_fault_model_in_one_table_row():
+    text = (Path(__file__).resolve().parent.parent / "docs" / "faults.md").read_text()
+    rows = {tuple(cell.strip() for cell in line.split("|")[1:3]) for line in text.splitlines()}
+    assert {(k.value, s.value) for k, s in FAULT_MODELS} <= rows
