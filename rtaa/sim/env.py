@@ -35,6 +35,7 @@ from rtaa.sim.observation import ObservationLayout
 from rtaa.sim.progress import Cause, ProgressTracker
 from rtaa.sim.render import MissionViewer
 from rtaa.sim.state import OtherVehicles, WorldState
+from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
 
@@ -303,6 +304,12 @@ class MissionEnv(AbstractEnv):
             goal_reached=bool(automaton.goal_reached(tracker.state)),
             mission_state=tracker.state,
         )
+
+    @property
+    def automaton(self) -> MissionAutomaton:
+        """The mission automaton tracking this env's progress (``world_state().mission_state``
+        is its state)."""
+        return self._tracker.automaton
 
     def clone(self) -> MissionEnv:
         """An independent copy that continues exactly as this env would (no viewer)."""

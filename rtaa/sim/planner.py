@@ -57,6 +57,13 @@ class RulePlannerSettings:
     the planner wait for a gap)."""
     approach_slack: float = 3.0
     """Extra time to be settled in a checkpoint's lane before its range starts."""
+    quick_lane_change_time: float = 1.5
+    """Time one lane change takes when the gap is there: running out of room, the
+    ego slows so the changes left fit before the checkpoint's range ends."""
+    approach_margin: float = 5.0
+    """Be in a checkpoint's lane this far before its range ends."""
+    settle_offset: float = 1.5
+    """Plan the next lane change once this close to the target lane's centre."""
     restricted_margin: float = 10.0
     """Keep out of a restricted lane this far before and after its stretch."""
     leave_time: float = 3.5
@@ -119,6 +126,8 @@ class _Target:
     """The lane the mission needs next."""
     room: float
     """Distance left before the ego must be in it, m (≤ 0: now)."""
+    last: float
+    """Distance left before being in it is too late, m (inf: never)."""
 
 
 class RulePlanner:
@@ -172,12 +181,12 @@ class RulePlanner:
         """The next checkpoint's lane, else the nearest goal lane; None: any lane will do."""
         pending = self._pending(s)
         if pending:
-            return _Target(pending[0].lane, pending[0].start - s.x)
+            return _Target(pending[0].lane, pending[0].start - s.x, pending[0].end - s.x)
         goal = self.mission.goal
         if goal.lanes is None:
             return None
         nearest = min(max(s.target_lane, goal.lanes[0]), goal.lanes[1])
-        return _Target(nearest, goal.start - s.x)
+        return _Target(nearest, goal.start - s.x, goal.end - s.x)
 
     def _keeps_target(self, lane: int, target: _Target | None, s: WorldState) -> bool:
         """From `lane` the target lane can still be reached in the room left."""
@@ -312,8 +321,16 @@ class RulePlanner:
         return self.mission.road.speed_limit - self.settings.speed_margin
 
     def _settled(self, s: WorldState) -> bool:
-        """The ego has (nearly) finished moving into its target lane."""
-        return abs(s.y - s.target_lane * self.mission.road.lane_width) < 1.0
+        """The ego is far enough into its target lane to plan the next change."""
+        offset = abs(s.y - s.target_lane * self.mission.road.lane_width)
+        return offset < self.settings.settle_offset
+
+    def _approach_cap(self, target: _Target, here: int) -> float:
+        """Speed at which the lane changes still left fit before the target's range ends."""
+        cfg = self.settings
+        changes = abs(target.lane - here)
+        room = target.last - cfg.approach_margin
+        return max(room, 0.0) / (changes * cfg.quick_lane_change_time + 1.0)
 
     def _stopping_cap(self, lane: int, s: WorldState) -> float:
         """Speed from which the ego can still stop where it could creep out of `lane`."""
@@ -349,11 +366,12 @@ class RulePlanner:
         ):
             assert target is not None
             step = here + (1 if target.lane > here else -1)
+            cap = self._approach_cap(target, here)
             if step in enterable:
                 if self._safe_to_enter(step, s):
-                    return step, math.inf
-                return here, self._merge_speed(step, s)
-            return here, math.inf
+                    return step, cap
+                return here, min(cap, self._merge_speed(step, s))
+            return here, cap
         return self._free_choice(s, here, target, enterable), math.inf
 
     def _free_choice(
