@@ -27,6 +27,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rtaa.sim.state import OtherVehicles, WorldState
+from rtaa.sim.world import SPEED_CAP
 from rtaa.spec.mission import Mission
 
 __all__ = ["EGO_FIELDS", "VEHICLE_FIELDS", "ObservationLayout"]
@@ -36,7 +37,7 @@ EGO_FIELDS = ("x", "y", "heading", "speed", "lane", "target_lane", "target_speed
 VEHICLE_FIELDS = ("presence", "dx", "dy", "dvx", "heading", "lane")
 """Names of each neighbour row's entries."""
 
-_SPEED_BOUND = 40.0  # highway-env's Vehicle.MAX_SPEED / -MIN_SPEED
+_SPEED_BOUND = SPEED_CAP  # highway-env's speeds stay within ±40 m/s
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
