@@ -9,7 +9,7 @@ import pytest
 
 from rtaa.model.command import Command
 from rtaa.monitor.inputs import OtherVehicles
-from rtaa.monitor.reachable import ReachableSets, TrafficBounds, reachable_sets
+from rtaa.monitor.reachable import ReachableSets, TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.sim.env import MissionEnv
 from rtaa.spec.compile import load_mission
 
@@ -57,9 +57,26 @@ def test_exact_sets_are_the_vehicles_themselves():
     np.testing.assert_array_equal(sets.speed_low[0], others.vx)
 
 
-def test_rejects_non_positive_braking_bound():
+def test_rejects_negative_or_infinite_bounds():
     with pytest.raises(ValueError, match="max_braking"):
-        TrafficBounds(max_braking=0.0)
+        TrafficBounds(max_braking=-1.0)
+    with pytest.raises(ValueError, match="lateral_speed"):
+        TrafficBounds(lateral_speed=float("inf"))
+
+
+def test_nominal_model_is_constant_velocity_in_the_lane():
+    sets = reachable_sets(
+        one_vehicle(50.0, 4.0, 20.0), [1.0, 3.0], 30.0, traffic_bounds("nominal")
+    )
+    np.testing.assert_array_equal(sets.x_low, sets.x_high)
+    np.testing.assert_allclose(sets.x_low[:, 0], [70.0, 110.0])
+    np.testing.assert_array_equal(sets.y_low[:, 0], [4.0, 4.0])
+    np.testing.assert_array_equal(sets.speed_low, sets.speed_high)
+
+
+def test_unknown_traffic_model_names_the_known_ones():
+    with pytest.raises(KeyError, match="highway-env, nominal"):
+        traffic_bounds("aggressive")
 
 
 def test_highway_env_traffic_stays_inside_its_reachable_sets_for_eight_periods():

@@ -287,3 +287,15 @@ def test_compiled_kernel_decides_as_casadis_virtual_machine():
             assert (a.accepted, a.violation) == (b.accepted, b.violation)
             assert a.successors is not None and b.successors is not None
             np.testing.assert_allclose(a.successors, b.successors, rtol=0, atol=1e-9)
+
+
+def test_nominal_traffic_accepts_following_a_leader_that_worst_case_braking_rejects():
+    inp = situation(MISSION, 100.0, 0, others=leader(140.0, 0, 25.0))
+    command = Command(0, 25.0)
+    sound = SuccessorSafeMonitor(MISSION, jit=False).decide(inp, command)
+    nominal = SuccessorSafeMonitor(MISSION, traffic="nominal", jit=False).decide(inp, command)
+    assert not sound.accepted and sound.violation is not None
+    assert sound.violation.region == "S_p" and sound.violation.step > 1
+    assert nominal.accepted
+    reference = NumpyReferenceMonitor(MISSION, traffic="nominal").decide(inp, command)
+    assert reference.accepted

@@ -124,17 +124,21 @@ def _platform_step(slots: int) -> ca.Function:
     p = [params[i] for i in range(_SCALARS)]
     length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
     brake, accel = p[_BRAKE], p[_ACCEL]
+    # As rtaa.monitor.reachable: a bound of 0 (constant velocity) divides by a tiny one.
+    safe_brake, safe_accel = ca.fmax(brake, 1e-12), ca.fmax(accel, 1e-12)
     ex, ey, ev = successor[0], successor[1], successor[3]
 
     # The reachable sets (rtaa.monitor.reachable), one entry per vehicle.
     ox, oy = others[:, 0], others[:, 1]
     v = ca.fmax(others[:, 2], 0)
     cap = ca.fmax(v, p[_LIMIT])
-    x_low = ox + ca.if_else(tau < v / brake, v * tau - 0.5 * brake * tau**2, v**2 / (2 * brake))
+    x_low = ox + ca.if_else(
+        tau < v / safe_brake, v * tau - 0.5 * brake * tau**2, v**2 / (2 * safe_brake)
+    )
     x_high = ox + ca.if_else(
-        tau < (cap - v) / accel,
+        tau < (cap - v) / safe_accel,
         v * tau + 0.5 * accel * tau**2,
-        cap * tau - (cap - v) ** 2 / (2 * accel),
+        cap * tau - (cap - v) ** 2 / (2 * safe_accel),
     )
     reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tau
     y_low, y_high = oy - reach, oy + reach

@@ -30,7 +30,7 @@ from rtaa.monitor.admissible import (
 from rtaa.monitor.base import Decision, Violation
 from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.kernel import model_config
-from rtaa.monitor.reachable import TrafficBounds, reachable_sets
+from rtaa.monitor.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
 
@@ -46,14 +46,14 @@ class NumpyReferenceMonitor:
         self,
         mission: Mission,
         horizon: int | None = None,
-        traffic: TrafficBounds | None = None,
+        traffic: TrafficBounds | str | None = None,
         fallback: Fallback | str = "conservative",
         checks_platform: bool = True,
         checks_mission: bool = True,
     ) -> None:
         self.mission = mission
         self.horizon = mission.monitor.horizon if horizon is None else horizon
-        self.traffic = traffic or TrafficBounds()
+        self.traffic = traffic_bounds(traffic)
         self.checks_platform = checks_platform
         self.checks_mission = checks_mission
         self.config = model_config(mission)

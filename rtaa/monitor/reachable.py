@@ -39,10 +39,17 @@ Not covered: a crashed vehicle (highway-env brakes it with a = −v, harder than
 6 m/s² above 6 m/s), and reversing (IDM can command a negative speed at a
 standstill behind a very close leader). Both are documented exceptions, not
 silent ones; pass other `TrafficBounds` for other traffic.
+
+Sound sets are wide: over a few seconds a leader may brake to a standstill
+and a neighbour may cut in, so in dense traffic most commands are rejected at
+H ≥ 2 (bench/monitor_soundness.py measures how many the oracle would have
+admitted). `TRAFFIC_MODELS["nominal"]` is the unsound alternative a
+constant-velocity, lane-keeping prediction makes: every bound 0.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,7 +57,7 @@ import numpy.typing as npt
 
 from rtaa.monitor.inputs import OtherVehicles
 
-__all__ = ["ReachableSets", "TrafficBounds", "reachable_sets"]
+__all__ = ["TRAFFIC_MODELS", "ReachableSets", "TrafficBounds", "reachable_sets", "traffic_bounds"]
 
 Array = npt.NDArray[np.float64]
 
@@ -60,27 +67,44 @@ class TrafficBounds:
     """What the other vehicles can do, as bounds (defaults: highway-env's IDMVehicle)."""
 
     max_acceleration: float = 3.0
-    """a_max: largest longitudinal acceleration, m/s² (IDM's COMFORT_ACC_MAX)."""
+    """a_max: largest longitudinal acceleration, m/s² (IDM's COMFORT_ACC_MAX); ≥ 0."""
     max_braking: float = 6.0
-    """b: largest braking deceleration, m/s², > 0 (IDMVehicle's ACC_MAX clip)."""
+    """b: largest braking deceleration, m/s² (IDMVehicle's ACC_MAX clip); ≥ 0."""
     lateral_speed: float = 4.0
     """Growth of the lateral reach r(τ), m/s (one 4 m lane per MOBIL decision period)."""
     lateral_offset: float = 1.0
     """r(0⁺): lateral reach of a lane change already under way, m."""
 
     def __post_init__(self) -> None:
-        for name in ("max_acceleration", "max_braking"):
+        for name in ("max_acceleration", "max_braking", "lateral_speed", "lateral_offset"):
             value = getattr(self, name)
-            if not value > 0:
-                raise ValueError(f"traffic bound {name} must be positive, found {value}")
-        for name in ("lateral_speed", "lateral_offset"):
-            value = getattr(self, name)
-            if not value >= 0:
-                raise ValueError(f"traffic bound {name} must be ≥ 0, found {value}")
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"traffic bound {name} must be finite and ≥ 0, found {value}")
 
     def lateral_reach(self, tau: npt.ArrayLike) -> Array:
         """r(τ): how far a vehicle can move sideways in τ s, m."""
         return self.lateral_offset + self.lateral_speed * np.asarray(tau, dtype=float)
+
+
+TRAFFIC_MODELS: dict[str, TrafficBounds] = {
+    "highway-env": TrafficBounds(),
+    "nominal": TrafficBounds(0.0, 0.0, 0.0, 0.0),
+}
+"""Named traffic models: ``"highway-env"`` (sound for its IDM/MOBIL traffic, the
+default) and ``"nominal"`` (constant velocity in the lane: not sound)."""
+
+
+def traffic_bounds(model: TrafficBounds | str | None) -> TrafficBounds:
+    """`model` itself, the named one of `TRAFFIC_MODELS`, or the default for None."""
+    if model is None:
+        return TRAFFIC_MODELS["highway-env"]
+    if isinstance(model, TrafficBounds):
+        return model
+    try:
+        return TRAFFIC_MODELS[model]
+    except KeyError:
+        known = ", ".join(sorted(TRAFFIC_MODELS))
+        raise KeyError(f"no traffic model named {model!r}; known: {known}") from None
 
 
 @dataclass(frozen=True)
@@ -115,18 +139,23 @@ class ReachableSets:
         return int(self.x_low.shape[0])
 
 
+# Divisions by a bound use at least this, so that a bound of 0 (constant velocity)
+# takes the unbraked / unaccelerated branch of the formulas below.
+_TINY = 1e-12
+
+
 def _braking_distance(speed: Array, tau: Array, braking: float) -> Array:
     """Distance covered in τ braking at `braking` until standstill, m."""
-    stop = speed / braking
-    return np.where(tau < stop, speed * tau - 0.5 * braking * tau**2, speed**2 / (2 * braking))
+    b = max(braking, _TINY)
+    return np.where(tau < speed / b, speed * tau - 0.5 * braking * tau**2, speed**2 / (2 * b))
 
 
 def _accelerating_distance(speed: Array, cap: Array, tau: Array, accel: float) -> Array:
     """Distance covered in τ accelerating at `accel` until the speed reaches `cap`, m."""
-    until_cap = (cap - speed) / accel
+    a = max(accel, _TINY)
     free = speed * tau + 0.5 * accel * tau**2
-    capped = cap * tau - (cap - speed) ** 2 / (2 * accel)
-    return np.where(tau < until_cap, free, capped)
+    capped = cap * tau - (cap - speed) ** 2 / (2 * a)
+    return np.where(tau < (cap - speed) / a, free, capped)
 
 
 def reachable_sets(

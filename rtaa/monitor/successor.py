@@ -44,7 +44,7 @@ from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.kernel import AdmissibilityKernel, model_config, shared_model
-from rtaa.monitor.reachable import TrafficBounds
+from rtaa.monitor.reachable import TrafficBounds, traffic_bounds
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
@@ -118,7 +118,8 @@ class SuccessorSafeMonitor(_Guarded):
     Options (keyword arguments of `make_monitor`): `horizon` (H, default the
     mission's `monitor.horizon`), `fallback` (a `Fallback` or a registered name,
     default ``"conservative"``), `traffic` (`TrafficBounds` of the other
-    vehicles), `jit` (compile the hot path with the C compiler, default True).
+    vehicles, or a name of `TRAFFIC_MODELS`; default ``"highway-env"``), `jit`
+    (compile the hot path with the C compiler, default True).
     """
 
     checks_platform: ClassVar[bool] = True
@@ -131,7 +132,7 @@ class SuccessorSafeMonitor(_Guarded):
         mission: Mission,
         horizon: int | None = None,
         fallback: Fallback | str = "conservative",
-        traffic: TrafficBounds | None = None,
+        traffic: TrafficBounds | str | None = None,
         jit: bool = True,
     ) -> None:
         super().__init__(mission, fallback)
@@ -140,7 +141,7 @@ class SuccessorSafeMonitor(_Guarded):
             raise ValueError(f"monitor horizon must be an integer ≥ 1, found {horizon!r}")
         self.horizon = horizon
         """H: successors checked."""
-        self.traffic = traffic or TrafficBounds()
+        self.traffic = traffic_bounds(traffic)
         """Bounds on what the other vehicles can do."""
         self.jit = jit
         self.kernel = AdmissibilityKernel(

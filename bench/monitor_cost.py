@@ -1,0 +1,125 @@
+"""Time one successor-safe decision: median and p99 per H and traffic, beside the numpy twin.
+
+Usage: python bench/monitor_cost.py [--spec adjacent_early] [--states 200] [--repeat 5]
+                                    [--horizons 1 2 4 6 8] [--vehicles 20 50] [--breakdown]
+
+Decision states are real: the rule planner drives the shipped layout in
+highway-env with the given number of other vehicles (seeds 0, 1, ...) and every
+decision instant is kept with the planner's command. Each state is then judged
+`--repeat` times by the compiled monitor (`"rtaa"`, CasADi kernel built with the
+C compiler) and by `rtaa.monitor.numpy_reference` in the same run, timing the
+whole `decide` call (prediction, S_p, S_m, the Decision; the fallback too when
+it rejects). `--breakdown` also times the parts of the compiled decision.
+The target is a median ≤ 20 µs and a p99 ≤ 50 µs at H = 4 with 20 vehicles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gc
+import os
+import statistics
+import time
+from pathlib import Path
+from typing import cast
+
+import numpy as np
+
+from rtaa.model.command import Command
+from rtaa.monitor.inputs import MonitorInput
+from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
+from rtaa.monitor.successor import SuccessorSafeMonitor
+from rtaa.sim.env import MissionEnv
+from rtaa.sim.planner import RulePlanner
+from rtaa.spec.compile import load_mission
+from rtaa.spec.mission import Mission, Traffic
+
+SPECS = Path(__file__).resolve().parent.parent / "specs"
+
+
+def decision_states(mission: Mission, count: int) -> list[tuple[MonitorInput, Command]]:
+    """(input, u_nom) at the decision instants of rule-planner episodes, seeds 0, 1, ..."""
+    states: list[tuple[MonitorInput, Command]] = []
+    seed = 0
+    while len(states) < count:
+        env = MissionEnv(mission, seed=seed)
+        planner = RulePlanner(mission)
+        done = False
+        while not done and len(states) < count:
+            inp = cast(MonitorInput, env.world_state())
+            command = planner.plan(env.world_state())
+            states.append((inp, command))
+            _, _, terminated, truncated, _ = env.step(command)
+            done = terminated or truncated
+        seed += 1
+    return states
+
+
+def timings_us(decide, states, repeat: int) -> list[float]:
+    """Wall time of each call, µs (GC collected between passes, not disabled)."""
+    out = []
+    for _ in range(repeat):
+        gc.collect()
+        for inp, command in states:
+            start = time.perf_counter_ns()
+            decide(inp, command)
+            out.append((time.perf_counter_ns() - start) / 1e3)
+    return out
+
+
+def percentile(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q))
+
+
+def breakdown(monitor: SuccessorSafeMonitor, states, repeat: int) -> None:
+    """Median µs of the parts of the compiled decision, on the same states."""
+    kernel = monitor.kernel
+    parts = {
+        "load buffers": lambda inp, c: kernel.load(inp, c.target_lane, c.target_speed),
+        "evaluate kernel": lambda inp, c: kernel.evaluate(),
+        "whole decide": monitor.decide,
+    }
+    for name, call in parts.items():
+        times = timings_us(call, states, repeat)
+        print(f"    {name:<16} median {statistics.median(times):7.1f} µs")
+    # What is left is Python: S_m along the successors and the Decision.
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spec", default="adjacent_early")
+    parser.add_argument("--states", type=int, default=200)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--horizons", type=int, nargs="+", default=[1, 2, 4, 6, 8])
+    parser.add_argument("--vehicles", type=int, nargs="+", default=[20, 50])
+    parser.add_argument("--breakdown", action="store_true")
+    args = parser.parse_args()
+    base = load_mission(SPECS / f"{args.spec}.mission")
+    print(f"spec {args.spec}, {args.states} decision states × {args.repeat}, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'H':>2} {'veh':>4} {'rtaa med µs':>12} {'p99 µs':>8} {'numpy med µs':>13} "
+          f"{'p99 µs':>8} {'ratio':>6} {'reject':>7}")
+    for vehicles in args.vehicles:
+        mission = dataclasses.replace(base, traffic=Traffic(vehicles, base.traffic.density))
+        states = decision_states(mission, args.states)
+        for horizon in args.horizons:
+            compiled = SuccessorSafeMonitor(mission, horizon=horizon)
+            reference = NumpyReferenceMonitor(mission, horizon=horizon)
+            for inp, command in states[:20]:  # warm caches (plans, automaton states)
+                compiled.decide(inp, command)
+                reference.decide(inp, command)
+            fast = timings_us(compiled.decide, states, args.repeat)
+            slow = timings_us(reference.decide, states, max(1, args.repeat // 5))
+            rejected = sum(not compiled.decide(i, c).accepted for i, c in states) / len(states)
+            print(f"{horizon:>2} {vehicles:>4} {statistics.median(fast):>12.1f} "
+                  f"{percentile(fast, 99):>8.1f} {statistics.median(slow):>13.1f} "
+                  f"{percentile(slow, 99):>8.1f} "
+                  f"{statistics.median(slow) / statistics.median(fast):>6.1f} {rejected:>7.2f}")
+            if args.breakdown:
+                breakdown(compiled, states, args.repeat)
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
