@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.model.command import LANE_STEP
 from rtaa.model.vehicle import ModelConfig
 
 __all__ = ["reference_frame", "reference_step", "reference_successors"]
@@ -76,8 +77,14 @@ def reference_frame(
 def reference_step(state: npt.ArrayLike, command: npt.ArrayLike, config: ModelConfig) -> Array:
     """One decision period (`config.frames_per_step` frames) under held commands, (N, 5)."""
     after = np.atleast_2d(np.asarray(state, dtype=float))
+    held = np.array(np.atleast_2d(np.asarray(command, dtype=float)))
+    if config.lanes is not None:
+        current = np.clip(np.floor(after[:, 1] / config.lane_width + 0.5), 0, config.lanes - 1)
+        low = np.maximum(current - LANE_STEP, 0)
+        high = np.minimum(current + LANE_STEP, config.lanes - 1)
+        held[:, 0] = np.clip(held[:, 0], low, high)
     for _ in range(config.frames_per_step):
-        after, _controls = reference_frame(after, command, config)
+        after, _controls = reference_frame(after, held, config)
     return after
 
 

@@ -27,9 +27,11 @@ from rtaa.model.bicycle import (
     STATE_SIZE,
     STEERING,
     BicycleParams,
+    Y,
     bicycle_step,
     limit_acceleration,
 )
+from rtaa.model.command import LANE_STEP
 from rtaa.model.fuel import FuelModel
 from rtaa.model.tracking import TrackingGains, tracking_controls
 
@@ -77,6 +79,11 @@ class ModelConfig:
     """Time constants of the tracking law."""
     fuel: FuelModel = field(default_factory=FuelModel)
     """Fuel model constants."""
+    lanes: int | None = None
+    """Lanes of the road. When set, each decision period first limits the command's
+    lane as the world does (`rtaa.model.command.executable_lane`: at most one lane
+    from the lane the period starts in); None: the command's lane as given, as a
+    bare highway-env `ControlledVehicle` takes it."""
 
     def __post_init__(self) -> None:
         if not self.frame_dt > 0:
@@ -85,6 +92,8 @@ class ModelConfig:
             raise ValueError(f"frames per step must be ≥ 1, found {self.frames_per_step}")
         if not self.lane_width > 0:
             raise ValueError(f"lane width must be positive, found {self.lane_width} m")
+        if self.lanes is not None and self.lanes < 1:
+            raise ValueError(f"a road has at least one lane, found {self.lanes}")
 
     @classmethod
     def from_simulation(
@@ -141,7 +150,10 @@ class VehicleModel:
         acceleration, steering = tracking_controls(
             state, target_y, command[1], cfg.gains, cfg.bicycle.length
         )
-        controls = ca.vertcat(acceleration, steering)
+        # Report the acceleration actually applied (limiting is idempotent, so the
+        # bicycle's own limiting leaves it unchanged).
+        applied = limit_acceleration(state[SPEED], acceleration, cfg.bicycle)
+        controls = ca.vertcat(applied, steering)
         return ca.Function(
             "frame", [state, command], [self.bicycle(state, controls), controls],
             ["state", "command"], ["next", "controls"],
@@ -152,10 +164,22 @@ class VehicleModel:
         command = ca.SX.sym("command", COMMAND_SIZE)
         # Calling an SX Function on SX symbols inlines it: the step is one flat
         # expression graph, cheaper to evaluate than a loop node.
+        held = ca.vertcat(self._executable_lane(state, command[0]), command[1])
         after = state
         for _ in range(self.config.frames_per_step):
-            after = self.frame(after, command)[0]
+            after = self.frame(after, held)[0]
         return ca.Function("step", [state, command], [after], ["state", "command"], ["next"])
+
+    def _executable_lane(self, state: ca.SX, lane: ca.SX) -> ca.SX:
+        """`executable_lane` in CasADi: the lane this period drives toward."""
+        cfg = self.config
+        if cfg.lanes is None:
+            return lane
+        # highway-env's lane index on a straight road: the nearest lane centre.
+        current = ca.fmin(ca.fmax(ca.floor(state[Y] / cfg.lane_width + 0.5), 0), cfg.lanes - 1)
+        low = ca.fmax(current - LANE_STEP, 0)
+        high = ca.fmin(current + LANE_STEP, cfg.lanes - 1)
+        return ca.fmin(ca.fmax(lane, low), high)
 
     def rollout(self, horizon: int) -> ca.Function:
         """rollout_H:(state[5], commands[2×H]) → (successors[5×H]): command k held in period k.

@@ -29,7 +29,7 @@ from highway_env.envs.common.action import ActionType
 from highway_env.envs.common.observation import ObservationType
 from highway_env.vehicle.controller import ControlledVehicle
 
-from rtaa.model.command import Command
+from rtaa.model.command import Command, executable_lane
 from rtaa.sim import world as _world
 from rtaa.sim.observation import ObservationLayout
 from rtaa.sim.progress import Cause, ProgressTracker
@@ -78,10 +78,12 @@ class CommandAction(ActionType):
         return Command(lane_index, float(np.clip(speed, 0.0, _world.SPEED_CAP)))
 
     def act(self, action: Command | np.ndarray) -> None:
-        """Hold the command: set the ego's target lane and speed."""
+        """Hold the command: set the ego's target lane (at most one lane away,
+        `executable_lane`) and speed."""
         command = self.to_command(action)
         ego = self.controlled_vehicle
-        ego.target_lane_index = (*_world.ROAD_NODES, command.target_lane)
+        lane = executable_lane(command.target_lane, int(ego.lane_index[2]), self.lanes)
+        ego.target_lane_index = (*_world.ROAD_NODES, lane)
         ego.target_speed = command.target_speed
 
 
