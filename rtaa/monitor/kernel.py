@@ -75,9 +75,9 @@ _PARKED = 1e9
 _SCALARS = 12
 _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
 _AT, _OVERLAPS = 0.0, 1.0
-# Optimisation level of the generated C (-O1 builds twice as fast as -O2 here
-# for the same evaluation time, as for the model's own prediction).
-_COMPILER_FLAGS = ["-O1"]
+# Optimisation level of the generated C: -O2 evaluates the kernel 15 % faster
+# than -O1 (bench/monitor_cost.py) and builds in about 4 s, once per cache.
+_COMPILER_FLAGS = ["-O2"]
 
 
 def model_config(mission: Mission) -> ModelConfig:
@@ -88,6 +88,7 @@ def model_config(mission: Mission) -> ModelConfig:
         mission.simulation.frequency,
         mission.monitor.step,
         lane_width=mission.road.lane_width,
+        lanes=mission.road.lanes,
         bicycle=BicycleParams(length=car.length),
         fuel=FuelModel(car.fuel_idle, car.fuel_per_metre, car.fuel_drag, car.fuel_accel),
     )
@@ -124,7 +125,8 @@ def _platform_step(slots: int) -> ca.Function:
     p = [params[i] for i in range(_SCALARS)]
     length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
     brake, accel = p[_BRAKE], p[_ACCEL]
-    # As rtaa.monitor.reachable: a bound of 0 (constant velocity) divides by a tiny one.
+    # As rtaa.monitor.reachable: a bound of 0 (constant velocity) divides by a tiny
+    # one. The branch tests multiply instead of dividing (tau·b < v ⇔ tau < v/b).
     safe_brake, safe_accel = ca.fmax(brake, 1e-12), ca.fmax(accel, 1e-12)
     ex, ey, ev = successor[0], successor[1], successor[3]
 
@@ -133,10 +135,10 @@ def _platform_step(slots: int) -> ca.Function:
     v = ca.fmax(others[:, 2], 0)
     cap = ca.fmax(v, p[_LIMIT])
     x_low = ox + ca.if_else(
-        tau < v / safe_brake, v * tau - 0.5 * brake * tau**2, v**2 / (2 * safe_brake)
+        tau * safe_brake < v, v * tau - 0.5 * brake * tau**2, v**2 / (2 * safe_brake)
     )
     x_high = ox + ca.if_else(
-        tau < (cap - v) / safe_accel,
+        tau * safe_accel < cap - v,
         v * tau + 0.5 * accel * tau**2,
         cap * tau - (cap - v) ** 2 / (2 * safe_accel),
     )
@@ -179,7 +181,7 @@ def _platform_step(slots: int) -> ca.Function:
     )
     return ca.Function(
         "platform_step", [successor, tau, target, others, params],
-        [ca.vertcat(gap, ttc, margin, lane, code)],
+        [ca.cse(ca.vertcat(gap, ttc, margin, lane, code))],
     )
 
 
@@ -191,12 +193,12 @@ def _entries(frames_per_step: int, regions: int) -> ca.Function:
     params = ca.SX.sym("params", _SCALARS + _REGION * regions)
     lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
     states = [previous] + [frames[:, f] for f in range(frames_per_step)]
+    lanes_of = [_lane_of(s[1], lane_w, lanes) for s in states]
     entries = []
     for r in range(regions):
         start, end, low, high, kind, half = (params[_SCALARS + _REGION * r + i] for i in range(6))
         held = []
-        for s in states:
-            lane = _lane_of(s[1], lane_w, lanes)
+        for s, lane in zip(states, lanes_of, strict=True):
             at = ca.logic_and(lane >= low, lane <= high)
             overlaps = ca.logic_and(s[1] - half < high, s[1] + half > low)
             lateral = ca.if_else(kind == _AT, at, overlaps)
@@ -209,6 +211,7 @@ def _entries(frames_per_step: int, regions: int) -> ca.Function:
         entries.append(entry)
     column = ca.vertcat(*entries) if entries else ca.SX(0, 1)
     earliest = ca.mmin(column) if entries else ca.SX(frames_per_step)
+    column, earliest = ca.cse([column, earliest])
     return ca.Function("entries", [previous, frames, params], [column, earliest])
 
 
