@@ -205,19 +205,18 @@ class MissionAdmissibility:
 
     def remaining(self, state: MissionState) -> tuple[str, ...]:
         """Checkpoints not yet visited at `state`, in declaration order."""
-        return self._facts(state)[0]
+        return self._facts(state)[1]
 
-    def _facts(self, state: MissionState) -> tuple[tuple[str, ...], bool]:
+    def _facts(self, state: MissionState) -> tuple[MissionState, tuple[str, ...], bool]:
         # automaton.step returns the very same object when nothing moves, so along a
         # prediction this cache almost always hits by identity.
         last = self._last
         if last is not None and last[0] is state:
-            return last[1], last[2]
+            return last
         visited = self.automaton.visited(state)
         remaining = tuple(n for n in self._names if n not in visited)
-        rejecting = self.automaton.is_rejecting(state)
-        self._last = (state, remaining, rejecting)
-        return remaining, rejecting
+        self._last = last = (state, remaining, self.automaton.is_rejecting(state))
+        return last
 
     def progress(self, state: MissionState, sample: Sample) -> Progress:
         """The feasibility bound's view of (x, z): where the vehicle is and what is left."""
@@ -232,7 +231,7 @@ class MissionAdmissibility:
 
         `sample` is x as the mission sees it (position, lane, y, speed, time, fuel).
         """
-        remaining, rejecting = self._facts(state)
+        _, remaining, rejecting = self._facts(state)
         if rejecting:
             component = self.automaton.violations(state)[0]
             return Violation(_predicate_of(component), "S_m", step, -math.inf)

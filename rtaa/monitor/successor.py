@@ -187,8 +187,8 @@ class SuccessorSafeMonitor(_Guarded):
         self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
     ) -> Violation | None:
         """ẑ stepped along successors 1..last; the first (x̂, ẑ) ∉ S_m, or None."""
-        check, automaton = self.admissibility, self.admissibility.automaton
-        frames, dt = kernel.frames_per_step, kernel.config.frame_dt
+        step, check = self.admissibility.automaton.step, self.admissibility.violation
+        frames, dt, t0 = kernel.frames_per_step, kernel.config.frame_dt, inp.time
         steps = kernel.steps.tolist()
         successors = kernel.successors.tolist()
         for k in range(1, last + 1):
@@ -196,9 +196,9 @@ class SuccessorSafeMonitor(_Guarded):
             if entry < frames - 1:
                 state = self._read_entries(kernel, inp, state, k, gap, ttc)
             x, y, _heading, speed, fuel = successors[k - 1]
-            sample = Sample(inp.time + k * frames * dt, x, int(lane), y, speed, gap, ttc, fuel)
-            state = automaton.step(state, sample)
-            violation = check.violation(state, sample, k)
+            sample = Sample(t0 + k * frames * dt, x, int(lane), y, speed, gap, ttc, fuel)
+            state = step(state, sample)
+            violation = check(state, sample, k)
             if violation is not None:
                 return violation
         return None
