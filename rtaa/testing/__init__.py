@@ -1,8 +1,9 @@
 """Hypothesis strategies for users' own property tests of rtaa missions."""
 
 from rtaa.testing.missions import formulas, missions, patterns, samples, traces
+from rtaa.testing.monitor import commands, monitor_inputs
 
-__all__ = [
+__all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # missions
     "formulas",
     "missions",
@@ -10,4 +11,7 @@ __all__ = [
     # what missions are judged on
     "samples",
     "traces",
+    # what monitors are asked about
+    "commands",
+    "monitor_inputs",
 ]
