@@ -17,6 +17,7 @@ import numpy as np
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
+from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
 from rtaa.monitor.admissible import (
     MissionAdmissibility,
@@ -86,7 +87,10 @@ def verdicts(
     out, nearest = [], math.inf
     for k in range(1, horizon + 1):
         x, y, _, v, fuel = successors[k - 1]
-        values = platform_values(mission, x, y, v, u_nom.target_lane, sets.at(k - 1))
+        # The lane period k drives toward, as the world executes u_nom.
+        current = int(np.clip(np.floor(previous[1] / road.lane_width + 0.5), 0, road.lanes - 1))
+        held = executable_lane(u_nom.target_lane, current, road.lanes)
+        values = platform_values(mission, x, y, v, held, sets.at(k - 1))
         margins = values.margins(mission)[:, 0]
         # Margins exactly 0 (a gap of 0 against a limit of 0) are exact in both
         # evaluations; only tiny non-zero ones could fall either side by rounding.

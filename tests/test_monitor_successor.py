@@ -16,7 +16,7 @@ from rtaa.model.reference import reference_frame, reference_successors
 from rtaa.monitor.base import MONITORS, make_monitor
 from rtaa.monitor.check import check_monitor
 from rtaa.monitor.inputs import MonitorInput, OtherVehicles
-from rtaa.monitor.kernel import model_config
+from rtaa.monitor.kernel import model_config, shared_model
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import (
     CurrentStateMonitor,
@@ -148,6 +148,18 @@ def test_successors_are_the_world_model_holding_the_command():
     expected = reference_successors(state, [2, 28.0], 3, model_config(MISSION))[0]
     assert decision.successors is not None
     np.testing.assert_allclose(decision.successors, expected, rtol=0, atol=1e-9)
+
+
+def test_a_far_lane_command_is_predicted_one_lane_per_period_as_the_model_steps():
+    monitor = SuccessorSafeMonitor(MISSION, horizon=4, jit=False)
+    inp = situation(MISSION, 100.0, 0)
+    decision = monitor.decide(inp, Command(3, 25.0))
+    model = shared_model(model_config(MISSION))
+    state = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])
+    expected = np.array(model.successors(4)(state, np.array([3.0, 25.0]))).T
+    assert decision.successors is not None
+    np.testing.assert_allclose(decision.successors, expected, rtol=0, atol=1e-9)
+    assert list(np.floor(decision.successors[:, 1] / 4.0 + 0.5)) == [1, 2, 3, 3]
 
 
 def test_horizon_option_overrides_the_spec_and_make_monitor_builds_it():

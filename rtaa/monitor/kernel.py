@@ -3,8 +3,10 @@
 `AdmissibilityKernel` evaluates, for one command held over the horizon:
 
 1. every simulation frame of the ego's prediction — the shared model's `frame`
-   Function (`rtaa.model.VehicleModel`) accumulated over H·F frames, so the
-   decision-instant successors x̂_{t+k} are its frames kF − 1;
+   Function (`rtaa.model.VehicleModel`) accumulated over F frames per period,
+   each period toward the lane the world executes (at most one lane from the
+   lane it starts in, as `VehicleModel.step`), so the decision-instant
+   successors x̂_{t+k} are its frames kF − 1;
 2. S_p at each successor against the other vehicles' reachable sets, for all
    vehicles and all k at once: the worst-case gap, TTC and road margin, and
    the first k with a violated predicate (the same definitions as
@@ -40,6 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.bicycle import BicycleParams
+from rtaa.model.command import LANE_STEP
 from rtaa.model.fuel import FuelModel
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import region_atoms
@@ -112,6 +115,18 @@ def _interval_distance(point: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
 def _lane_of(y: ca.SX, lane_width: ca.SX, lanes: ca.SX) -> ca.SX:
     # rtaa.model.platform.lane_index: nearest centre, a tie to the lower index.
     return ca.fmin(ca.fmax(ca.ceil(y / lane_width - 0.5), 0), lanes - 1)
+
+
+def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
+    """The lane a period drives toward, as `VehicleModel.step` and the world take it
+    (`rtaa.model.command.executable_lane`, the current lane from y as the model
+    computes it); the command's own lane when the model knows no road."""
+    if config.lanes is None:
+        return lane
+    current = ca.fmin(ca.fmax(ca.floor(y / config.lane_width + 0.5), 0), config.lanes - 1)
+    low = ca.fmax(current - LANE_STEP, 0)
+    high = ca.fmin(current + LANE_STEP, config.lanes - 1)
+    return ca.fmin(ca.fmax(lane, low), high)
 
 
 def _platform_step(slots: int) -> ca.Function:
@@ -227,15 +242,24 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     params = ca.MX.sym("params", _SCALARS + _REGION * regions)
     scalars = params[:_SCALARS]
 
-    # 1. Every frame of the prediction, from the shared model's frame Function.
-    accumulate = model.frame.mapaccum("frames", n_frames)
-    frames = accumulate(ego, ca.repmat(command, 1, n_frames))[0]
+    # 1. Every frame of the prediction, from the shared model's frame Function;
+    # each period drives toward the lane the world executes (one lane at most).
+    period = model.frame.mapaccum("period", frames_per_step)
+    state, blocks, held_lanes = ego, [], []
+    for _ in range(horizon):
+        lane = _executable_lane(state[1], command[0], cfg)
+        block = period(state, ca.repmat(ca.vertcat(lane, command[1]), 1, frames_per_step))[0]
+        blocks.append(block)
+        held_lanes.append(lane)
+        state = block[:, frames_per_step - 1]
+    frames = ca.horzcat(*blocks)
     instants = frames[:, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
 
-    # 2. S_p at every successor; others and params are shared by the H calls.
-    platform = _platform_step(slots).map("platform", "serial", horizon, [2, 3, 4], [])
+    # 2. S_p at every successor (TTC also counts the band of the lane driven to);
+    # others and params are shared by the H calls.
+    platform = _platform_step(slots).map("platform", "serial", horizon, [3, 4], [])
     tau = ca.DM(dt * frames_per_step * np.arange(1, horizon + 1)).T
-    values = platform(instants, tau, command[0], others, scalars)
+    values = platform(instants, tau, ca.horzcat(*held_lanes), others, scalars)
     code = values[4, :]
     first_k, first_code = ca.MX(0), ca.MX(0)
     for k in range(horizon, 0, -1):

@@ -2,7 +2,9 @@
 
 `NumpyReferenceMonitor` makes the decision of `rtaa.monitor.successor` (same
 Algorithm 1, same S_p and S_m, same in-between entry frames) without CasADi:
-the ego's frames come from the numpy model (`rtaa.model.reference`), the
+the ego's frames come from the numpy model (`rtaa.model.reference`, one lane
+per period toward u_nom's lane and its speed clipped to [0, 40] m/s, as the
+world executes a command), the
 reachable sets from `rtaa.monitor.reachable`, S_p from
 `rtaa.monitor.admissible.platform_values`, and the entry frames from the region
 atoms' own ``holds``. `bench/monitor_cost.py` times it beside the compiled
@@ -18,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.fallback import Fallback, input_is_finite, make_fallback
-from rtaa.model.command import Command
+from rtaa.model.command import Command, executable_lane
 from rtaa.model.platform import lane_index
 from rtaa.model.reference import reference_frame
 from rtaa.monitor.admissible import (
@@ -61,15 +63,21 @@ class NumpyReferenceMonitor:
         self.atoms = region_atoms(mission)
         self.fallback = make_fallback(fallback, mission) if isinstance(fallback, str) else fallback
 
-    def frames(self, inp: MonitorInput, u_nom: Command) -> Array:
-        """Every frame of holding u_nom for H periods, (H·F, 5)."""
+    def frames(self, inp: MonitorInput, u_nom: Command) -> tuple[Array, list[int]]:
+        """Every frame of holding u_nom for H periods, (H·F, 5), and the lane each
+        period drives toward (at most one lane on, as the world executes it)."""
+        config, road = self.config, self.mission.road
         state = np.array([[inp.x, inp.y, inp.heading, inp.speed, inp.fuel]])
-        command = np.array([[u_nom.target_lane, u_nom.target_speed]], dtype=float)
-        out = []
-        for _ in range(self.horizon * self.config.frames_per_step):
-            state, _controls = reference_frame(state, command, self.config)
-            out.append(state[0])
-        return np.array(out)
+        speed = min(max(u_nom.target_speed, 0.0), config.bicycle.max_speed)
+        out, lanes = [], []
+        for _ in range(self.horizon):
+            current = int(np.clip(np.floor(state[0, 1] / road.lane_width + 0.5), 0, road.lanes - 1))
+            lane = executable_lane(u_nom.target_lane, current, road.lanes)
+            lanes.append(lane)
+            for _ in range(config.frames_per_step):
+                state, _controls = reference_frame(state, np.array([[lane, speed]]), config)
+                out.append(state[0])
+        return np.array(out), lanes
 
     def judge(self, inp: MonitorInput, u_nom: Command) -> tuple[Violation | None, Array | None]:
         """The first violation of Algorithm 1 (None: admissible) and the successors."""
@@ -79,12 +87,12 @@ class NumpyReferenceMonitor:
         if self.checks_mission and state is None:
             return Violation("input: mission state", "input", 0, math.nan), None
         f, road = self.config.frames_per_step, self.mission.road
-        frames = self.frames(inp, u_nom)
+        frames, held = self.frames(inp, u_nom)
         successors = frames[f - 1 :: f]
         times = self.config.step_duration * np.arange(1, self.horizon + 1)
         sets = reachable_sets(inp.others, times, road.speed_limit, self.traffic)
         x, y, speed = successors[:, 0], successors[:, 1], successors[:, 3]
-        values = platform_values(self.mission, x, y, speed, u_nom.target_lane, sets)
+        values = platform_values(self.mission, x, y, speed, np.array(held, dtype=float), sets)
         margins = values.margins(self.mission)
         lanes = lane_index(y, road.lane_width, road.lanes)
         previous = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])

@@ -17,6 +17,8 @@ the fallback (default: the paper's ``"conservative"`` fallback).
 - S_m at (x̂_{t+k}, ẑ_{t+k}): no rejecting component, and the feasibility lower
   bound from the successor fits (remaining checkpoints: those ẑ has not visited).
 - At one k, S_p is reported before S_m.
+- u_nom is predicted as the world executes it: its speed clipped to [0, 40 m/s],
+  its lane approached at most one lane per period.
 
 Variants, same code with flags: ``"platform-only"`` predicts H successors and
 checks S_p only; ``"current-state"`` checks only (x_t, z_t) against S_m, with
@@ -163,7 +165,10 @@ class SuccessorSafeMonitor(_Guarded):
             if isinstance(state, Violation):
                 return state, None
         kernel = self._kernel_for(len(inp.others))
-        kernel.load(inp, u_nom.target_lane, u_nom.target_speed)
+        # The world clips a command's speed to [0, highway-env's MAX_SPEED]; its lane
+        # it executes one lane per period (inside the kernel).
+        speed = min(max(u_nom.target_speed, 0.0), kernel.config.bicycle.max_speed)
+        kernel.load(inp, u_nom.target_lane, speed)
         kernel.evaluate()
         first_k, code, checksum = kernel.summary.tolist()
         if not math.isfinite(checksum):
