@@ -180,13 +180,12 @@ class SuccessorSafeMonitor(_Guarded):
             violation = self._mission_violation(kernel, inp, state, last)
             if violation is not None:
                 return violation, successors
-        if platform_k:
-            limits = self.mission.platform
-            predicate = PLATFORM_PREDICATES[int(code) - 1]
-            value = float(kernel.steps[platform_k - 1, int(code) - 1])
-            return Violation(predicate, "S_p", platform_k, value - getattr(limits, predicate)), (
-                successors)
-        return None, successors
+        if not platform_k:
+            return None, successors
+        predicate = PLATFORM_PREDICATES[int(code) - 1]
+        value = float(kernel.steps[platform_k - 1, int(code) - 1])
+        margin = value - getattr(self.mission.platform, predicate)
+        return Violation(predicate, "S_p", platform_k, margin), successors
 
     def _mission_violation(
         self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
