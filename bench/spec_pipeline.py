@@ -45,9 +45,10 @@ def main() -> None:
         tree = parse_text(text, str(path))
         mission, diagnostics, _ = compile_ast(tree, str(path))
         assert mission is not None, diagnostics
-        parse = _median_ms(lambda: parse_text(text, str(path)), args.repeat)
-        check = _median_ms(lambda: compile_ast(tree, str(path)), args.repeat)
-        build = _median_ms(lambda: MissionAutomaton.from_mission(mission), args.repeat)
+        name = str(path)
+        parse = _median_ms(lambda t=text, n=name: parse_text(t, n), args.repeat)
+        check = _median_ms(lambda t=tree, n=name: compile_ast(t, n), args.repeat)
+        build = _median_ms(lambda m=mission: MissionAutomaton.from_mission(m), args.repeat)
         print(
             f"{path.name:<22} {text.count(chr(10)):>5} {parse:>9.2f} {check:>17.2f} "
             f"{build:>13.2f} {parse + check + build:>9.2f}"
