@@ -7,10 +7,14 @@ Decision states are real: the rule planner drives the shipped layout in
 highway-env with the given number of other vehicles (seeds 0, 1, ...) and every
 decision instant is kept with the planner's command. Each state is then judged
 `--repeat` times by the compiled monitor (`"rtaa"`, CasADi kernel built with the
-C compiler) and by `rtaa.monitor.numpy_reference` in the same run, timing the
-whole `decide` call (prediction, S_p, S_m, the Decision; the fallback too when
-it rejects). `--breakdown` also times the parts of the compiled decision.
-The target is a median ≤ 20 µs and a p99 ≤ 50 µs at H = 4 with 20 vehicles.
+C compiler) and by `rtaa.monitor.numpy_reference` in the same run. Two times
+per decision: the decision proper (prediction, S_p, S_m: `Decision.elapsed`)
+and the whole `decide` call, which also builds the Decision and, on a
+rejection, runs the fallback. `--traffic` picks the traffic model (the sound
+default rejects nearly every command in traffic, so S_m is rarely reached;
+"nominal" accepts most and so checks S_m along all H successors).
+`--breakdown` also times the kernel's parts. Target (decision proper): median
+≤ 20 µs and p99 ≤ 50 µs at H = 4 with 20 vehicles.
 """
 
 from __future__ import annotations
@@ -56,16 +60,18 @@ def decision_states(mission: Mission, count: int) -> list[tuple[MonitorInput, Co
     return states
 
 
-def timings_us(decide, states, repeat: int) -> list[float]:
-    """Wall time of each call, µs (GC collected between passes, not disabled)."""
-    out = []
+def timings_us(decide, states, repeat: int) -> tuple[list[float], list[float]]:
+    """(Decision.elapsed, wall time of the call) of each call, µs; GC collected
+    between passes, not disabled."""
+    inner, outer = [], []
     for _ in range(repeat):
         gc.collect()
         for inp, command in states:
             start = time.perf_counter_ns()
-            decide(inp, command)
-            out.append((time.perf_counter_ns() - start) / 1e3)
-    return out
+            decision = decide(inp, command)
+            outer.append((time.perf_counter_ns() - start) / 1e3)
+            inner.append(getattr(decision, "elapsed", 0.0) * 1e6)
+    return inner, outer
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -81,7 +87,7 @@ def breakdown(monitor: SuccessorSafeMonitor, states, repeat: int) -> None:
         "whole decide": monitor.decide,
     }
     for name, call in parts.items():
-        times = timings_us(call, states, repeat)
+        times = timings_us(call, states, repeat)[1]
         print(f"    {name:<16} median {statistics.median(times):7.1f} µs")
     # What is left is Python: S_m along the successors and the Decision.
 
@@ -93,29 +99,33 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--horizons", type=int, nargs="+", default=[1, 2, 4, 6, 8])
     parser.add_argument("--vehicles", type=int, nargs="+", default=[20, 50])
+    parser.add_argument("--traffic", default="highway-env")
     parser.add_argument("--breakdown", action="store_true")
     args = parser.parse_args()
     base = load_mission(SPECS / f"{args.spec}.mission")
-    print(f"spec {args.spec}, {args.states} decision states × {args.repeat}, "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"{'H':>2} {'veh':>4} {'rtaa med µs':>12} {'p99 µs':>8} {'numpy med µs':>13} "
-          f"{'p99 µs':>8} {'ratio':>6} {'reject':>7}")
+    print(f"spec {args.spec}, traffic model {args.traffic}, {args.states} decision states "
+          f"× {args.repeat}, load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print("µs per decision: proper = prediction + S_p + S_m; decide = the whole call "
+          "(with the fallback on rejections)")
+    print(f"{'H':>2} {'veh':>4} | {'rtaa med':>8} {'p99':>6} {'decide med':>10} {'p99':>6} | "
+          f"{'numpy med':>9} {'p99':>7} | {'ratio':>5} | {'reject':>6}")
     for vehicles in args.vehicles:
         mission = dataclasses.replace(base, traffic=Traffic(vehicles, base.traffic.density))
         states = decision_states(mission, args.states)
         for horizon in args.horizons:
-            compiled = SuccessorSafeMonitor(mission, horizon=horizon)
-            reference = NumpyReferenceMonitor(mission, horizon=horizon)
+            compiled = SuccessorSafeMonitor(mission, horizon=horizon, traffic=args.traffic)
+            reference = NumpyReferenceMonitor(mission, horizon=horizon, traffic=args.traffic)
             for inp, command in states[:20]:  # warm caches (plans, automaton states)
                 compiled.decide(inp, command)
                 reference.decide(inp, command)
-            fast = timings_us(compiled.decide, states, args.repeat)
-            slow = timings_us(reference.decide, states, max(1, args.repeat // 5))
+            proper, whole = timings_us(compiled.decide, states, args.repeat)
+            slow = timings_us(reference.decide, states, max(1, args.repeat // 5))[0]
             rejected = sum(not compiled.decide(i, c).accepted for i, c in states) / len(states)
-            print(f"{horizon:>2} {vehicles:>4} {statistics.median(fast):>12.1f} "
-                  f"{percentile(fast, 99):>8.1f} {statistics.median(slow):>13.1f} "
-                  f"{percentile(slow, 99):>8.1f} "
-                  f"{statistics.median(slow) / statistics.median(fast):>6.1f} {rejected:>7.2f}")
+            print(f"{horizon:>2} {vehicles:>4} | {statistics.median(proper):>8.1f} "
+                  f"{percentile(proper, 99):>6.1f} {statistics.median(whole):>10.1f} "
+                  f"{percentile(whole, 99):>6.1f} | {statistics.median(slow):>9.1f} "
+                  f"{percentile(slow, 99):>7.1f} | "
+                  f"{statistics.median(slow) / statistics.median(proper):>5.0f} | {rejected:>6.2f}")
             if args.breakdown:
                 breakdown(compiled, states, args.repeat)
     print(f"load average at the end {os.getloadavg()[0]:.2f}")

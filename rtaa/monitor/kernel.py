@@ -21,31 +21,25 @@
 
 The mission's geometry and limits are a parameter vector, not constants, so
 one compiled Function serves every mission with the same structure: the cache
-key is (model configuration, H, vehicle slots, region slots). Vehicles are
+key is (model configuration, H, vehicle slots, region slots); see
+`rtaa.monitor.compiled` for the build and its on-disk cache. Vehicles are
 padded to a multiple of `SLOT_BLOCK` with parked vehicles far ahead, regions
 with empty ones.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.model.bicycle import BicycleParams
 from rtaa.model.command import LANE_STEP
-from rtaa.model.fuel import FuelModel
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import region_atoms
+from rtaa.monitor.compiled import compiled, model_config, shared_model
 from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.reachable import TrafficBounds
 from rtaa.spec.formula import AtRegion
@@ -59,8 +53,6 @@ __all__ = [
     "STEP_ROAD_MARGIN",
     "STEP_TTC",
     "AdmissibilityKernel",
-    "model_config",
-    "shared_model",
 ]
 
 SLOT_BLOCK = 8
@@ -78,34 +70,6 @@ _PARKED = 1e9
 _SCALARS = 12
 _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
 _AT, _OVERLAPS = 0.0, 1.0
-# Optimisation level of the generated C: -O2 evaluates the kernel 15 % faster
-# than -O1 (bench/monitor_cost.py) and builds in about 4 s, once per cache.
-_COMPILER_FLAGS = ["-O2"]
-
-
-def model_config(mission: Mission) -> ModelConfig:
-    """The vehicle model of `mission`'s world: its frame rate, decision period, lane
-    width, vehicle length and fuel constants."""
-    car = mission.vehicle
-    return ModelConfig.from_simulation(
-        mission.simulation.frequency,
-        mission.monitor.step,
-        lane_width=mission.road.lane_width,
-        lanes=mission.road.lanes,
-        bicycle=BicycleParams(length=car.length),
-        fuel=FuelModel(car.fuel_idle, car.fuel_per_metre, car.fuel_drag, car.fuel_accel),
-    )
-
-
-_MODELS: dict[ModelConfig, VehicleModel] = {}
-
-
-def shared_model(config: ModelConfig) -> VehicleModel:
-    """One `VehicleModel` per configuration, built on first request."""
-    model = _MODELS.get(config)
-    if model is None:
-        model = _MODELS[config] = VehicleModel(config)
-    return model
 
 
 def _interval_distance(point: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
@@ -284,73 +248,6 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     )
 
 
-def _cache_directory() -> Path | None:
-    """Where compiled kernels are kept between processes; None when caching is off.
-
-    ``RTAA_CACHE`` names the directory ("" turns caching off); by default it is
-    ``$XDG_CACHE_HOME/rtaa`` (``~/.cache/rtaa``).
-    """
-    configured = os.environ.get("RTAA_CACHE")
-    if configured == "":
-        return None
-    if configured:
-        return Path(configured)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "rtaa"
-
-
-def _compile(function: ca.Function) -> ca.Function:
-    """`function` as generated C built by the system compiler, then loaded.
-
-    Building takes seconds, so the library is kept in the cache directory under
-    the hash of its source: the next process (a campaign worker, the next test
-    run) loads it at once. Without a usable cache it is built in a temporary
-    directory, as rtaa.model does.
-    """
-    name = function.name()
-    with tempfile.TemporaryDirectory(prefix="rtaa_monitor_") as directory:
-        generator = ca.CodeGenerator(f"{name}.c")
-        generator.add(function)
-        source = Path(generator.generate(directory + os.sep))
-        cache = _cache_directory()
-        if cache is not None:
-            digest = hashlib.sha256(source.read_bytes() + " ".join(_COMPILER_FLAGS).encode())
-            library = cache / f"{name}-{digest.hexdigest()[:20]}.so"
-            try:
-                if not library.exists():
-                    cache.mkdir(parents=True, exist_ok=True)
-                    partial = Path(directory) / library.name
-                    compiler = os.environ.get("CC", "cc")
-                    subprocess.run(
-                        [compiler, *_COMPILER_FLAGS, "-fPIC", "-shared", str(source),
-                         "-o", str(partial), "-lm"],
-                        check=True, capture_output=True,
-                    )
-                    # Atomic, so that concurrent workers never load a half-written file.
-                    shutil.move(partial, library.with_suffix(".tmp"))
-                    os.replace(library.with_suffix(".tmp"), library)
-                return ca.external(name, str(library))
-            except (OSError, subprocess.CalledProcessError, RuntimeError):
-                pass  # an unwritable cache or a missing compiler: build as below
-        importer = ca.Importer(str(source), "shell", {"flags": _COMPILER_FLAGS})
-        return ca.external(name, importer)
-
-
-_FUNCTIONS: dict[tuple[ModelConfig, int, int, int, bool], ca.Function] = {}
-
-
-def _function(
-    config: ModelConfig, horizon: int, slots: int, regions: int, jit: bool
-) -> ca.Function:
-    key = (config, horizon, slots, regions, jit)
-    function = _FUNCTIONS.get(key)
-    if function is None:
-        function = _build(shared_model(config), horizon, slots, regions)
-        if jit:
-            function = _compile(function)
-        _FUNCTIONS[key] = function
-    return function
-
-
 def _blocks(count: int, block: int) -> int:
     return max(block, -(-count // block) * block)
 
@@ -382,7 +279,12 @@ class AdmissibilityKernel:
         self.slots = _blocks(vehicles, SLOT_BLOCK)
         """Vehicles the kernel holds (more need a bigger kernel)."""
         regions = _blocks(len(self.atoms), 4)
-        self.function = _function(self.config, horizon, self.slots, regions, jit)
+        config, slots = self.config, self.slots
+        self.function = compiled(
+            ("admissibility", config, horizon, slots, regions),
+            lambda: _build(shared_model(config), horizon, slots, regions),
+            jit,
+        )
         """The (compiled) `casadi.Function`."""
         self._ego = np.zeros(5)
         self._command = np.zeros(2)

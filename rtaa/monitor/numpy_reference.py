@@ -30,8 +30,8 @@ from rtaa.monitor.admissible import (
     region_atoms,
 )
 from rtaa.monitor.base import Decision, Violation
+from rtaa.monitor.compiled import model_config
 from rtaa.monitor.inputs import MonitorInput
-from rtaa.monitor.kernel import model_config
 from rtaa.monitor.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission

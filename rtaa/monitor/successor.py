@@ -44,8 +44,9 @@ from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
+from rtaa.monitor.compiled import model_config, shared_model
 from rtaa.monitor.inputs import MonitorInput
-from rtaa.monitor.kernel import AdmissibilityKernel, model_config, shared_model
+from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.reachable import TrafficBounds, traffic_bounds
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
