@@ -3,6 +3,7 @@ and what the wrapper records."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import gymnasium
@@ -16,7 +17,14 @@ from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FAULT_MODELS, FaultClock, FaultInjector, FaultStep
 from rtaa.spec.compile import check_text
 from rtaa.spec.formula import Const, Sample
-from rtaa.spec.mission import FaultKind, FaultSpec, Mission, Severity
+from rtaa.spec.mission import (
+    Checkpoint,
+    FaultKind,
+    FaultSpec,
+    Mission,
+    RestrictedRegion,
+    Severity,
+)
 
 WORLD = """
 mission small {
@@ -66,13 +74,21 @@ def _mission() -> Mission:
 MISSION = _mission()
 
 
-def _state(x: float, lane: int, *, y: float | None = None, speed: float = 20.0) -> MonitorInput:
-    """The ego alone on the road, settled in `lane` (or at lateral position `y`)."""
+def _state(
+    x: float,
+    lane: int,
+    *,
+    y: float | None = None,
+    speed: float = 20.0,
+    others: tuple[tuple[float, int, float], ...] = (),
+) -> MonitorInput:
+    """The ego settled in `lane` (or at lateral position `y`); `others` as (x, lane, speed)."""
     width = MISSION.road.lane_width
+    rows = [(ox, olane * width, ov, ov, 0.0, olane) for ox, olane, ov in others]
     return MonitorInput(
         time=10.0, fuel=0.0, x=x, y=lane * width if y is None else y, heading=0.0,
         speed=speed, lane=lane, target_lane=lane, target_speed=speed,
-        others=OtherVehicles.from_rows([]), visited=frozenset(), goal_reached=False,
+        others=OtherVehicles.from_rows(rows), visited=frozenset(), goal_reached=False,
     )  # fmt: skip
 
 
@@ -116,8 +132,8 @@ def test_inefficient_reroute_detours_away_from_the_checkpoint_lane_until_late():
     assert _corrupt("checkpoint", "moderate", Command(0, 24.0), _state(190.0, 0)) == Command(
         1, 24.0
     )
-    # past a quarter of the stretch it comes back (the nominal command again)
-    assert _corrupt("checkpoint", "moderate", Command(0, 24.0), _state(220.0, 1)) == Command(
+    # half way through the stretch it comes back (the nominal command again)
+    assert _corrupt("checkpoint", "moderate", Command(0, 24.0), _state(235.0, 1)) == Command(
         0, 24.0
     )
 
@@ -128,6 +144,22 @@ def test_checkpoint_bypass_never_targets_the_checkpoint_lane_before_it_is_passed
         assert _corrupt("checkpoint", "severe", Command(0, 24.0), _state(x, 0)).target_lane == 1
     # behind the ego, the checkpoint no longer matters
     assert _corrupt("checkpoint", "severe", Command(0, 24.0), _state(270.0, 1)) == Command(0, 24.0)
+
+
+def test_checkpoint_faults_never_detour_into_a_restricted_lane():
+    # a restricted band on lane 2 right where the reroute would go
+    mission = dataclasses.replace(
+        MISSION, restricted=(RestrictedRegion("R2", (2, 2), 150.0, 300.0),)
+    )
+    fault = _fault(FaultKind.CHECKPOINT, Severity.MODERATE, "C")
+    model = FAULT_MODELS[(FaultKind.CHECKPOINT, Severity.MODERATE)]
+    assert model.corrupt(Command(0, 24.0), _state(150.0, 1), fault, mission) == Command(1, 24.0)
+    # bypassing a middle-lane checkpoint from its right half: lane 2 is restricted, so lane 0
+    mission = dataclasses.replace(mission, checkpoints=(Checkpoint("C", 1, 200.0, 260.0),))
+    fault = _fault(FaultKind.CHECKPOINT, Severity.SEVERE, "C")
+    model = FAULT_MODELS[(FaultKind.CHECKPOINT, Severity.SEVERE)]
+    state = _state(190.0, 1, y=4.5)
+    assert model.corrupt(Command(1, 24.0), state, fault, mission) == Command(0, 24.0)
 
 
 def test_checkpoint_faults_leave_a_visited_checkpoint_alone():
@@ -161,6 +193,11 @@ def test_proximity_drives_in_the_restricted_lanes_before_the_region_then_alongsi
     )
 
 
+def test_proximity_keeps_driving_while_in_the_restricted_lanes():
+    faulty = _corrupt("restricted", "moderate", Command(1, 0.0), _state(420.0, 2, speed=18.0))
+    assert faulty == Command(2, 18.0)
+
+
 def test_traversal_targets_a_lane_inside_the_region_through_its_stretch():
     for x in (450.0, 550.0, 699.0):
         assert _corrupt("restricted", "severe", Command(0, 24.0), _state(x, 0)) == Command(2, 24.0)
@@ -171,11 +208,34 @@ def test_traversal_does_not_let_the_planner_stop_short_of_the_region():
     assert _corrupt("restricted", "severe", Command(0, 0.0), _state(480.0, 0)) == Command(2, 20.0)
 
 
+# --- platform manners ----------------------------------------------------------------
+
+
+def test_a_faulty_lane_change_waits_while_a_crossed_lane_is_occupied():
+    # traversal from lane 0 to lane 2 crosses lane 1, where a car drives alongside
+    alongside = _state(550.0, 0, others=((552.0, 1, 20.0),))
+    assert _corrupt("restricted", "severe", Command(0, 24.0), alongside) == Command(0, 24.0)
+    # with the car 40 m ahead in lane 1 the lanes are free: the fault goes ahead
+    clear = _state(550.0, 0, others=((595.0, 1, 20.0),))
+    assert _corrupt("restricted", "severe", Command(0, 24.0), clear).target_lane == 2
+    # only lane 2 taken: as far as lane 1 for now
+    halfway = _state(550.0, 0, others=((548.0, 2, 20.0),))
+    assert _corrupt("restricted", "severe", Command(0, 24.0), halfway).target_lane == 1
+
+
+def test_a_faulty_speed_up_never_closes_in_on_the_leader():
+    # traversal would keep 20 m/s, but a leader at 10 m/s is 30 m ahead in the target lane
+    behind = _state(550.0, 2, others=((585.0, 2, 10.0),))
+    faulty = _corrupt("restricted", "severe", Command(2, 5.0), behind)
+    assert faulty.target_lane == 2
+    assert faulty.target_speed == pytest.approx(10.0 + (30.0 - 8.0 - 1.2 * 20.0) / 2.0)
+
+
 # --- infeasibility faults ---------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
-    ("severity", "speed"), [("mild", 0.8 * 24.0), ("moderate", 0.5 * 24.0), ("severe", 2.4)]
+    ("severity", "speed"), [("mild", 0.9 * 24.0), ("moderate", 0.5 * 24.0), ("severe", 2.4)]
 )
 def test_infeasibility_faults_slow_the_command_down_and_keep_its_lane(severity, speed):
     faulty = _corrupt("infeasibility", severity, Command(1, 24.0), _state(300.0, 1))
