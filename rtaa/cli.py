@@ -171,6 +171,14 @@ def run(
     horizon: Annotated[
         int | None, typer.Option("--horizon", help="Override the monitor horizon H.")
     ] = None,
+    traffic: Annotated[
+        str | None,
+        typer.Option(
+            "--traffic",
+            help="Other vehicles as predicting monitors see them: 'highway-env' (sound "
+            "reachable sets, the default) or 'nominal' (constant velocity, in lane).",
+        ),
+    ] = None,
     trace: Annotated[
         Path | None, typer.Option("--trace", help="Write one JSON line per decision here.")
     ] = None,
@@ -200,6 +208,10 @@ def run(
     monitors = sim.available_monitors()
     if monitor not in monitors:
         _usage(_unknown("monitor", monitor, monitors, "registered"))
+    from rtaa.monitor.reachable import TRAFFIC_MODELS
+
+    if traffic is not None and traffic not in TRAFFIC_MODELS:
+        _usage(_unknown("traffic model", traffic, sorted(TRAFFIC_MODELS), "known"))
     for name, value in (("--steps", steps), ("--horizon", horizon)):
         if value is not None and value < 1:
             _usage(f"{name} must be at least 1, found {value}")
@@ -209,7 +221,7 @@ def run(
             _usage(problem)
     settings = sim.RunSettings(
         schedule=None if faults == "none" else faults,
-        seed=seed, steps=steps, monitor=monitor, horizon=horizon,
+        seed=seed, steps=steps, monitor=monitor, horizon=horizon, traffic=traffic,
     )  # fmt: skip
     if video is not None:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless frames

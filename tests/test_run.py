@@ -186,3 +186,15 @@ def test_trace_lines_are_strict_json_and_flushed_as_they_are_written(tmp_path):
 def test_run_settings_reject_a_zero_step_limit():
     with pytest.raises(ValueError, match="steps"):
         RunSettings(steps=0)
+
+
+def test_run_rejects_an_unknown_traffic_model_with_a_hint():
+    from typer.testing import CliRunner
+
+    from rtaa.cli import app
+
+    result = CliRunner().invoke(
+        app, ["run", "specs/adjacent_early.mission", "--traffic", "nomnal", "--steps", "1", "-q"]
+    )
+    assert result.exit_code == 2
+    assert "did you mean 'nominal'?" in result.output

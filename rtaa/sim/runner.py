@@ -11,6 +11,7 @@ plans and steps. Used by ``rtaa run`` and by the benches.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, cast
@@ -100,6 +101,9 @@ class RunSettings:
     """A registered planner's name (`rtaa.sim.planner.PLANNERS`)."""
     activation_delay: tuple[float, float] | None = None
     """Randomized fault onset, s after the activation formula first holds; None: at once."""
+    traffic: str | None = None
+    """Traffic model of predicting monitors (`rtaa.monitor.reachable.TRAFFIC_MODELS`);
+    None: the monitor's default (sound reachable sets)."""
 
     def __post_init__(self) -> None:
         if self.steps is not None and self.steps < 1:
@@ -181,6 +185,9 @@ class Episode:
             mission = dataclasses.replace(
                 mission, monitor=dataclasses.replace(mission.monitor, horizon=horizon)
             )
+        traffic = self.settings.traffic
+        if traffic is not None and "traffic" in inspect.signature(registered()[name]).parameters:
+            return make_monitor(name, mission, traffic=traffic)
         return make_monitor(name, mission)
 
     def render(self) -> np.ndarray:
