@@ -31,7 +31,7 @@ from typing import cast
 import numpy as np
 
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import MonitorInput
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.sim.env import MissionEnv

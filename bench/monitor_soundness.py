@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import cast
 
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import Decision, Monitor
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.successor import CurrentStateMonitor, PlatformOnlyMonitor, SuccessorSafeMonitor
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector

@@ -13,10 +13,10 @@ import rtaa.monitor.orca
 import rtaa.monitor.successor  # noqa: F401 (registers "platform-only")
 from rtaa.fallback import make_fallback
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import make_monitor
 from rtaa.monitor.baselines import SimplexMonitor, SimplexThresholds, platform_margins
 from rtaa.monitor.check import same_decision
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 from rtaa.testing import missions
 

@@ -21,8 +21,8 @@ from rtaa.fallback import (
 )
 from rtaa.model.command import Command
 from rtaa.model.reference import reference_step
+from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.model.vehicle import ModelConfig
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 
 MISSION = Mission(

@@ -12,7 +12,7 @@ import pytest
 
 import rtaa.sim  # noqa: F401 - registers rtaa/Mission-v0
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
+from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FAULT_MODELS, FaultClock, FaultInjector, FaultStep
 from rtaa.spec.compile import check_text

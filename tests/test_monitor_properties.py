@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import (
     MissionAdmissibility,
     mission_violation,
@@ -26,7 +27,6 @@ from rtaa.monitor.admissible import (
     region_atoms,
 )
 from rtaa.monitor.base import Decision
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.reachable import reachable_sets
 from rtaa.monitor.successor import (

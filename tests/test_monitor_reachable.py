@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import OtherVehicles
+from rtaa.model.state import OtherVehicles
 from rtaa.monitor.reachable import ReachableSets, TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.sim.env import MissionEnv
 from rtaa.spec.compile import load_mission

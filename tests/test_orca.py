@@ -7,8 +7,8 @@ import math
 import pytest
 
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import make_monitor
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
 from rtaa.monitor.orca import HalfPlane, OrcaMonitor, orca_half_plane, orca_velocity
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 

@@ -12,9 +12,9 @@ import rtaa.monitor.baselines
 import rtaa.monitor.orca
 import rtaa.monitor.successor
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import MONITORS, Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.check import MonitorCheckError, check_monitor
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.spec.compile import load_mission
 
 SPECS = sorted((Path(__file__).parent.parent / "specs").glob("*.mission"))

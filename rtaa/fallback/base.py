@@ -24,7 +24,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import MonitorInput
+from rtaa.model.state import MonitorInput
 from rtaa.spec.mission import Mission
 
 __all__ = [

@@ -55,8 +55,8 @@ import numpy as np
 from rtaa.fallback.base import Fallback, FallbackResult, physical_state_is_finite, register_fallback
 from rtaa.model.command import Command
 from rtaa.model.platform import lane_index
+from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.spec.mission import Mission
 
 __all__ = ["ConservativeFallback", "ConservativeSettings"]

@@ -17,7 +17,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import MonitorInput
+from rtaa.model.state import MonitorInput
 from rtaa.spec.mission import Mission
 
 __all__ = [
@@ -108,7 +108,7 @@ def register_monitor(name: str) -> Callable[[type[Monitor]], type[Monitor]]:
 
 _BUILTINS = ("rtaa.monitor.baselines", "rtaa.monitor.orca", "rtaa.monitor.successor")
 """Modules whose import registers the monitors rtaa ships (imported on first use,
-so that `rtaa.fallback` can import `rtaa.monitor.inputs` without a cycle)."""
+so that `rtaa.fallback` can import `rtaa.model.state` without a cycle)."""
 
 
 def registered() -> dict[str, type[Monitor]]:

@@ -27,8 +27,8 @@ from collections.abc import Iterator
 import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, Decision, Monitor, make_monitor
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
 from rtaa.spec.diagnostics import RtaaError
 from rtaa.spec.mission import Mission
 

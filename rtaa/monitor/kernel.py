@@ -37,10 +37,10 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.command import LANE_STEP
+from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import region_atoms
 from rtaa.monitor.compiled import compiled, model_config, shared_model
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.reachable import TrafficBounds
 from rtaa.spec.formula import AtRegion
 from rtaa.spec.mission import Mission

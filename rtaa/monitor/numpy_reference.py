@@ -23,6 +23,7 @@ from rtaa.fallback import Fallback, input_is_finite, make_fallback
 from rtaa.model.command import Command, executable_lane
 from rtaa.model.platform import lane_index
 from rtaa.model.reference import reference_frame
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import (
     PLATFORM_PREDICATES,
     MissionAdmissibility,
@@ -31,7 +32,6 @@ from rtaa.monitor.admissible import (
 )
 from rtaa.monitor.base import Decision, Violation
 from rtaa.monitor.compiled import model_config
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission

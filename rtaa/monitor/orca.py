@@ -47,9 +47,9 @@ import numpy as np
 
 from rtaa.fallback import input_is_finite, make_fallback
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput
 from rtaa.model.tracking import TrackingGains
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.spec.mission import Mission
 
 __all__ = ["HalfPlane", "OrcaMonitor", "OrcaSettings", "orca_half_plane", "orca_velocity"]

@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.monitor.inputs import OtherVehicles
+from rtaa.model.state import OtherVehicles
 
 __all__ = ["TRAFFIC_MODELS", "ReachableSets", "TrafficBounds", "reachable_sets", "traffic_bounds"]
 

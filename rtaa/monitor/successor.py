@@ -42,10 +42,10 @@ from rtaa.fallback import Fallback, FallbackResult, input_is_finite, make_fallba
 from rtaa.model.command import Command
 from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.compiled import model_config, shared_model
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.reachable import TrafficBounds, traffic_bounds
 from rtaa.spec.automaton import MissionState

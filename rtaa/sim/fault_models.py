@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import MonitorInput
+from rtaa.model.state import MonitorInput
 from rtaa.spec.mission import (
     Checkpoint,
     FaultKind,

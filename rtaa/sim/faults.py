@@ -19,8 +19,8 @@ import gymnasium
 import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import current_sample
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.sim.fault_models import (
     FAULT_MODELS,
     BoundaryGrazing,

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 from typing import cast
 
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import current_sample, mission_violation, platform_violation
 from rtaa.monitor.base import Violation
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.sim.env import MissionEnv
 from rtaa.spec.automaton import MissionState
 

@@ -20,9 +20,9 @@ import gymnasium
 import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
 from rtaa.monitor.base import Decision, Monitor, make_monitor, registered
-from rtaa.monitor.inputs import MonitorInput
 from rtaa.monitor.reachable import ReachableSets
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep

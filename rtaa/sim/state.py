@@ -1,6 +1,6 @@
 """`WorldState`: the world at a decision instant, as `MissionEnv.world_state` returns it.
 
-It is the monitor's own input type, `rtaa.monitor.inputs.MonitorInput` (ego
+It is the monitor's own input type, `rtaa.model.state.MonitorInput` (ego
 state, `OtherVehicles` arrays, mission progress z_t): the world hands monitors,
 planners and the oracle exactly what a monitor reads, with no conversion.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TypeAlias
 
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
+from rtaa.model.state import MonitorInput, OtherVehicles
 
 __all__ = ["OtherVehicles", "WorldState"]
 

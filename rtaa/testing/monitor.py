@@ -25,7 +25,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from rtaa.model.command import Command
-from rtaa.monitor.inputs import MonitorInput, OtherVehicles
+from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission

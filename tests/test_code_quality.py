@@ -1,0 +1,70 @@
+"""The tree keeps its rooms (DESIGN.md), and ruff and mypy pass as configured."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+STDLIB = set(sys.stdlib_module_names) | {"__future__"}
+
+# package → the top-level modules and rtaa packages it may import (DESIGN.md).
+ROOMS: dict[str, set[str]] = {
+    "spec": {"lark", "rtaa.spec"},
+    "model": {"numpy", "casadi", "rtaa.model"},
+    "monitor": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.fallback"},
+    "fallback": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.fallback"},
+    "testing": {"hypothesis", "numpy", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.testing"},
+}
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+    return names
+
+
+def _allowed(module: str, room: set[str]) -> bool:
+    top = module.split(".")[0]
+    if top in STDLIB:
+        return True
+    if top != "rtaa":
+        return top in room
+    return any(module == r or module.startswith(r + ".") for r in room if r.startswith("rtaa"))
+
+
+@pytest.mark.parametrize("package", sorted(ROOMS))
+def test_package_imports_only_what_its_room_allows(package):
+    offenders = {
+        f"{path.relative_to(ROOT)}: {module}"
+        for path in (ROOT / "rtaa" / package).rglob("*.py")
+        for module in _imports(path)
+        if not _allowed(module, ROOMS[package])
+    }
+    assert not offenders
+
+
+def test_ruff_is_clean():
+    proc = subprocess.run(
+        [sys.executable, "-m", "ruff", "check", "--output-format", "concise", "."],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_mypy_is_clean():
+    proc = subprocess.run(
+        [sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
