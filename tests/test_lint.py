@@ -11,6 +11,7 @@ import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
+from rtaa.spec.dot import describe
 from rtaa.spec.formula import (
     AlwaysP,
     AtRegion,
@@ -25,7 +26,7 @@ from rtaa.spec.formula import (
     StateFormula,
     WheneverP,
 )
-from rtaa.spec.lint import Finding, lint, show
+from rtaa.spec.lint import Finding, lint
 from rtaa.spec.mission import (
     Budget,
     Checkpoint,
@@ -155,9 +156,9 @@ def test_warns_whenever_rule_that_always_triggers_and_can_never_respond() -> Non
     assert "can never hold" in f.message
 
 
-def test_show_writes_formulas_as_the_language_does() -> None:
+def test_vacuity_messages_write_formulas_as_the_language_does() -> None:
     f = Neg(Conj((at_checkpoint(A), Cmp("position", "<=", 10.0))))
-    assert show(f) == "not (at A and position <= 10 m)"
+    assert describe(f) == "not (at A and position <= 10 m)"
 
 
 def vacuous_in(mission: Mission) -> list[Finding | None]:

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from rtaa.spec.diagnostics import CODES
+from rtaa.spec.dot import describe
 from rtaa.spec.formula import (
     AlwaysP,
     AtRegion,
@@ -34,7 +35,7 @@ from rtaa.spec.formula import (
 )
 from rtaa.spec.mission import Mission, RestrictedRegion
 
-__all__ = ["MAX_CASES", "Finding", "lint", "show"]
+__all__ = ["MAX_CASES", "Finding", "lint"]
 
 MAX_CASES = 2_000
 """Most sub-domains the vacuity check evaluates per formula before it answers
@@ -267,27 +268,6 @@ class _Domains:
 
 # --- W-VACUOUS -------------------------------------------------------------------
 
-_UNITS = {"lane": "", "speed": " m/s", "gap": " m", "ttc": " s", "position": " m",
-          "time": " s", "fuel": " L"}
-
-
-def show(f: StateFormula) -> str:
-    """A state formula as the mission language writes it (values in SI units)."""
-    if isinstance(f, Const):
-        return "true" if f.value else "false"
-    if isinstance(f, Cmp):
-        return f"{f.var} {f.op} {f.value:g}{_UNITS[f.var]}"
-    if isinstance(f, AtRegion):
-        return f"at {f.name}"
-    if isinstance(f, Overlaps):
-        return f"in {f.name}"
-    if isinstance(f, Neg):
-        inner = show(f.operand)
-        return f"not ({inner})" if isinstance(f.operand, Conj | Disj) else f"not {inner}"
-    joiner = " and " if isinstance(f, Conj) else " or "
-    return joiner.join(f"({show(g)})" if isinstance(g, Disj) else show(g) for g in f.operands)
-
-
 def _vacuous(mission: Mission) -> Iterator[Finding]:
     domains = _Domains.of(mission)
     for rule in mission.rules:
@@ -305,7 +285,7 @@ def _rule_verdict(pattern: object, d: _Domains) -> tuple[bool, str] | None:
     if isinstance(pattern, AlwaysP):
         p = d.truth(pattern.formula)
         if p is not None:
-            return p, f"`{show(pattern.formula)}` {every if p else never}"
+            return p, f"`{describe(pattern.formula)}` {every if p else never}"
     elif isinstance(pattern, EventuallyP):
         within = pattern.within
         if within is not None and within < 0:
@@ -313,28 +293,28 @@ def _rule_verdict(pattern: object, d: _Domains) -> tuple[bool, str] | None:
         window = {} if within is None else {"time": _Interval(0.0, within)}
         if d.truth(pattern.formula, **window) is False:
             until = "" if within is None else f" up to {within:g} s"
-            return False, f"`{show(pattern.formula)}` {never}{until}"
+            return False, f"`{describe(pattern.formula)}` {never}{until}"
         if d.truth(pattern.formula) is True:
-            return True, f"`{show(pattern.formula)}` {every}, so it holds at the start"
+            return True, f"`{describe(pattern.formula)}` {every}, so it holds at the start"
     elif isinstance(pattern, BeforeP):
         p, q = d.truth(pattern.first), d.truth(pattern.second)
         if q is False:
-            return True, f"`{show(pattern.second)}` {never}, so nothing has to precede it"
+            return True, f"`{describe(pattern.second)}` {never}, so nothing has to precede it"
         if p is True:
-            return True, f"`{show(pattern.first)}` {every}"
+            return True, f"`{describe(pattern.first)}` {every}"
         if p is False and q is True:
-            return False, (f"`{show(pattern.second)}` holds from the start and "
-                           f"`{show(pattern.first)}` never does")
+            return False, (f"`{describe(pattern.second)}` holds from the start and "
+                           f"`{describe(pattern.first)}` never does")
     elif isinstance(pattern, WheneverP):
         trigger, response = d.truth(pattern.trigger), d.truth(pattern.response)
         if trigger is False:
-            return True, f"its trigger `{show(pattern.trigger)}` {never}"
+            return True, f"its trigger `{describe(pattern.trigger)}` {never}"
         if response is True and pattern.within >= 0:
-            return True, f"its response `{show(pattern.response)}` {every}"
+            return True, f"its response `{describe(pattern.response)}` {every}"
         if trigger is True and (response is False or pattern.within < 0):
             why = "never" if response is False else f"not within {pattern.within:g} s"
-            return False, (f"its trigger `{show(pattern.trigger)}` {every} and its response "
-                           f"`{show(pattern.response)}` can follow {why}")
+            return False, (f"its trigger `{describe(pattern.trigger)}` {every} and its response "
+                           f"`{describe(pattern.response)}` can follow {why}")
     return None
 
 
