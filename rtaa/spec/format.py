@@ -41,12 +41,12 @@ from __future__ import annotations
 
 import bisect
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from rtaa.spec import ast
-from rtaa.spec.parser import parse_text
+from rtaa.spec.parser import parse_text, scan_code
 
 __all__ = ["INDENT", "format_formula", "format_pattern", "format_spec", "format_text"]
 
@@ -281,7 +281,7 @@ class _Source:
 
     def _scan(self) -> None:
         text, stack = self.text, []
-        for offset, c in _code_and_comments(text):
+        for offset, c in scan_code(text, comments=True):
             if c == "{":
                 self.opens.append(offset)
                 stack.append(offset)
@@ -321,26 +321,6 @@ class _Source:
         """The offsets of the ``{`` and ``}`` of a declaration, section, region or fault."""
         brace = self.opens[bisect.bisect_left(self.opens, self.start(node))]
         return brace, self.close_of[brace]
-
-
-def _code_and_comments(text: str) -> Iterator[tuple[int, str]]:
-    """Every character outside strings; a comment is reported once, by its ``#``."""
-    i, n = 0, len(text)
-    while i < n:
-        c = text[i]
-        if c == "#":
-            yield i, c
-            j = text.find("\n", i)
-            i = n if j < 0 else j
-            continue
-        if c == '"':
-            j = i + 1
-            while j < n and text[j] not in '"\n':
-                j += 2 if text[j] == "\\" else 1
-            i = j + 1
-            continue
-        yield i, c
-        i += 1
 
 
 def _anchor(line: _Line, src: _Source) -> tuple[int, int]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 import sys
+from collections.abc import Iterator
 from functools import cache
 from pathlib import Path
 
@@ -299,12 +300,17 @@ def _line_col(text: str, offset: int) -> tuple[int, int]:
     return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
 
 
-def _scan_code(text: str):
-    """Yield (offset, char) of the characters outside strings and comments."""
+def scan_code(text: str, comments: bool = False) -> Iterator[tuple[int, str]]:
+    """Yield (offset, char) of the characters outside strings and comments.
+
+    With `comments`, each comment is also reported once, by its ``#``.
+    """
     i, n = 0, len(text)
     while i < n:
         c = text[i]
         if c == "#":
+            if comments:
+                yield i, c
             j = text.find("\n", i)
             i = n if j < 0 else j
             continue
@@ -326,7 +332,7 @@ def _nesting_error(text: str, file: str) -> Diagnostic | None:
     # `before` or `then` at its parenthesis level (or that level's `)`), so
     # `not a and not b and ...` stays at depth 1 however long it is.
     depth, pending = 0, [0]  # pending: the open `not`s of each parenthesis level
-    for offset, c in _scan_code(text):
+    for offset, c in scan_code(text):
         if c == "(":
             depth += 1
             pending.append(0)
@@ -361,7 +367,7 @@ def _word(c: str) -> bool:
 def _unclosed_brace(text: str, upto: int | None = None) -> int | None:
     """Offset of the innermost '{' still open at offset `upto` (default: the end)."""
     stack: list[int] = []
-    for offset, c in _scan_code(text):
+    for offset, c in scan_code(text):
         if upto is not None and offset >= upto:
             break
         if c == "{":
