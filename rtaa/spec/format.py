@@ -46,7 +46,8 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from rtaa.spec import ast
-from rtaa.spec.parser import parse_text, scan_code
+from rtaa.spec.parser import parse_text
+from rtaa.spec.syntax import scan_code
 
 __all__ = ["INDENT", "format_formula", "format_pattern", "format_spec", "format_text"]
 
