@@ -16,7 +16,7 @@ from rtaa.spec import ast
 from rtaa.spec.diagnostics import Diagnostic, did_you_mean
 from rtaa.spec.units import DIMENSIONS, UNITS, example, units_of
 
-__all__ = ["Checker", "Field", "read_block"]
+__all__ = ["Checker", "Field", "define_once", "read_block"]
 
 # Kinds of value a setting may take, besides the physical dimensions of units.py.
 COUNT = "count"  # a bare non-negative number (vehicles, density, horizon)
@@ -289,3 +289,23 @@ def _convert(checker: Checker, stmt: ast.Statement, spec: Field, key: str) -> ob
         checker.error("E-KIND", stmt, f"'{key}' is a limit", f"write '{key} >= ...'")
         return None
     return checker.value(stmt.value, spec.kind, key)
+
+
+def define_once(
+    checker: Checker,
+    seen: dict[str, Any],
+    key: str,
+    node: ast.Node,
+    what: str,
+    at: ast.Node | None = None,
+) -> None:
+    """Record `node` as the definition of `key`, or report it as a duplicate."""
+    if key in seen:
+        checker.error(
+            "E-DUPLICATE",
+            at or node,
+            f"{what} is defined twice",
+            f"first defined at line {seen[key].span.line}",
+        )
+    else:
+        seen[key] = node

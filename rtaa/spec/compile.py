@@ -14,73 +14,15 @@ from pathlib import Path
 
 from rtaa.spec import ast
 from rtaa.spec import mission as m
-from rtaa.spec.check import (
-    ACTIVE,
-    COUNT,
-    DURATION,
-    LANE,
-    LANES,
-    NAME,
-    STRETCH,
-    TEXT,
-    Checker,
-    Field,
-    read_block,
-)
+from rtaa.spec.check import STRETCH, Checker, define_once, read_block
 from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
 from rtaa.spec.parser import parse_text, read_source
+from rtaa.spec.schedules import ScheduleCompiler
+from rtaa.spec.schema import CHECKPOINT, FALLBACK, FALLBACK_KINDS, RESTRICTED, SECTIONS
 
 __all__ = ["CheckResult", "check_file", "check_text", "compile_ast", "load_mission"]
-
-SECTIONS: dict[str, dict[str, Field]] = {
-    "road": {
-        "lanes": Field(COUNT, required=True, positive=True, integer=True),
-        "length": Field("length", required=True, positive=True),
-        "speed_limit": Field("speed", required=True, positive=True),
-        "lane_width": Field("length", positive=True),
-    },
-    "traffic": {
-        "vehicles": Field(COUNT, integer=True),
-        "density": Field(COUNT, positive=True),
-    },
-    "start": {
-        "lane": Field(LANE, required=True),
-        "position": Field("length"),
-        "speed": Field("speed", required=True),
-    },
-    "goal": {STRETCH: Field(STRETCH, required=True), "lanes": Field(LANES), "lane": Field(LANES)},
-    "budget": {"time": Field("time", positive=True), "fuel": Field("fuel", positive=True)},
-    "platform": {
-        "gap": Field(">=length"),
-        "ttc": Field(">=time"),
-        "road_margin": Field(">=length"),
-    },
-    "monitor": {
-        "horizon": Field(COUNT, positive=True, integer=True),
-        "step": Field("time", positive=True),
-    },
-    "simulation": {"frequency": Field("frequency", positive=True)},
-}
-CHECKPOINT = {
-    "lane": Field(LANE, required=True),
-    STRETCH: Field(STRETCH, required=True),
-    "by": Field("time", positive=True),
-}
-RESTRICTED = {"lanes": Field(LANES), "lane": Field(LANES), STRETCH: Field(STRETCH, required=True)}
-FALLBACK = {
-    "horizon": Field(COUNT, positive=True, integer=True),
-    "step": Field("time", positive=True),
-}
-FALLBACK_KINDS = ("mpc", "conservative")
-FAULT = {
-    "target": Field(NAME),
-    ACTIVE: Field(ACTIVE, required=True),
-    "duration": Field(DURATION, positive=True),
-    "severity": Field(NAME, required=True),
-    "hazard": Field(TEXT),
-}
 
 
 @dataclass(frozen=True)
@@ -164,7 +106,9 @@ class _MissionCompiler:
             )
         decl = missions[0]
         mission = self._mission(decl)
-        schedules = self._schedules(tree, decl)
+        schedules = ScheduleCompiler(self.checker, self.formulas, self.declared).schedules(
+            tree, decl
+        )
         if self.checker.failed or mission is None:
             return None
         return m.Mission(**{**mission, "schedules": schedules})  # type: ignore[arg-type]
@@ -177,9 +121,16 @@ class _MissionCompiler:
         description, order, fallback, rules = "", None, None, []
         for item in decl.items:
             if isinstance(item, ast.Section):
-                self._once(sections, item.kind, item, f"a '{item.kind}' block")
+                define_once(self.checker, sections, item.kind, item, f"a '{item.kind}' block")
             elif isinstance(item, ast.Region):
-                self._once(regions, item.name.name, item, f"region '{item.name.name}'", item.name)
+                define_once(
+                    self.checker,
+                    regions,
+                    item.name.name,
+                    item,
+                    f"region '{item.name.name}'",
+                    item.name,
+                )
             elif isinstance(item, ast.Description):
                 description = item.text.value
             elif isinstance(item, ast.Order):
@@ -221,18 +172,6 @@ class _MissionCompiler:
             "rules": self._rules(rules),
         }
         return None if road is None or start is None or goal is None else parts
-
-    def _once(self, seen: dict, key: str, node: ast.Node, what: str, at: ast.Node | None = None):
-        if key in seen:
-            first = seen[key].span.line
-            self.checker.error(
-                "E-DUPLICATE",
-                at or node,
-                f"{what} is defined twice",
-                f"first defined at line {first}",
-            )
-        else:
-            seen[key] = node
 
     def _first(self, current, item, what: str):
         if current is not None:
@@ -456,108 +395,14 @@ class _MissionCompiler:
         out: list[m.RuleSpec] = []
         seen: dict[str, ast.Node] = {}
         for rule in rules:
-            self._once(seen, rule.name.name, rule, f"rule '{rule.name.name}'", rule.name)
+            define_once(
+                self.checker, seen, rule.name.name, rule, f"rule '{rule.name.name}'", rule.name
+            )
             self.spans.setdefault(f"rule {rule.name.name}", rule.name.span)
             pattern = self.formulas.pattern(rule.pattern)
             if pattern is not None:
                 out.append(m.RuleSpec(rule.name.name, pattern))
         return tuple(out)
-
-    # --- fault schedules ----------------------------------------------------------------
-
-    def _schedules(self, tree, decl) -> tuple[m.FaultSchedule, ...]:
-        out: list[m.FaultSchedule] = []
-        seen: dict[str, ast.Node] = {}
-        for sched in tree.declarations:
-            if not isinstance(sched, ast.FaultSchedule):
-                continue
-            self._once(
-                seen, sched.name.name, sched, f"fault schedule '{sched.name.name}'", sched.name
-            )
-            if sched.mission.name != decl.name.name:
-                self.checker.error(
-                    "E-UNDEFINED",
-                    sched.mission,
-                    f"no mission named '{sched.mission.name}' in this file",
-                    f"did you mean '{decl.name.name}'?",
-                )
-            if not sched.faults:
-                self.checker.error(
-                    "W-UNUSED", sched.name, f"fault schedule '{sched.name.name}' has no fault"
-                )
-            faults: list[m.FaultSpec] = []
-            names: dict[str, ast.Node] = {}
-            for fault in sched.faults:
-                self._once(names, fault.name.name, fault, f"fault '{fault.name.name}'", fault.name)
-                spec = self._fault(fault)
-                if spec is not None:
-                    faults.append(spec)
-            out.append(m.FaultSchedule(sched.name.name, tuple(faults)))
-        return tuple(out)
-
-    def _fault(self, fault: ast.Fault) -> m.FaultSpec | None:
-        what = f"fault '{fault.name.name}'"
-        try:
-            kind = m.FaultKind(fault.kind.name)
-        except ValueError:
-            kinds = [k.value for k in m.FaultKind]
-            hint = did_you_mean(fault.kind.name, kinds) or "types: " + ", ".join(kinds)
-            self.checker.error(
-                "E-UNKNOWN", fault.kind, f"unknown fault type '{fault.kind.name}'", hint
-            )
-            return None
-        v = read_block(self.checker, fault.body, what, FAULT, fault.name)
-        target, target_node = v.get("target", (None, fault.name))
-        if kind is m.FaultKind.INFEASIBILITY:
-            if "target" in v:
-                self.checker.error(
-                    "E-KIND",
-                    target_node,
-                    "an infeasibility fault targets the budget and takes no target",
-                )
-        elif "target" not in v:
-            self.checker.error("E-MISSING", fault.name, f"a {kind.value} fault needs a 'target'")
-        elif target is not None:
-            self._fault_target(kind, target, target_node)
-        severity, sev_node = v.get("severity", (None, fault.name))
-        if severity is not None and severity not in {s.value for s in m.Severity}:
-            levels = [s.value for s in m.Severity]
-            hint = did_you_mean(severity, levels) or "levels: " + ", ".join(levels)
-            self.checker.error("E-UNKNOWN", sev_node, f"unknown severity '{severity}'", hint)
-            severity = None
-        duration = v.get("duration", (math.inf, None))[0]
-        if duration is not None and duration <= 0:
-            self.checker.error("E-RANGE", v["duration"][1], "a fault duration must be positive")
-            duration = None
-        formula = v.get(ACTIVE, (None, None))[0]
-        activation = self.formulas.formula(formula) if formula is not None else None
-        if severity is None or duration is None or activation is None or self.checker.failed:
-            return None
-        return m.FaultSpec(
-            fault.name.name,
-            kind,
-            target if kind is not m.FaultKind.INFEASIBILITY else None,
-            activation,
-            None if duration == math.inf else duration,
-            m.Severity(severity),
-            v.get("hazard", ("", None))[0] or "",
-        )
-
-    def _fault_target(self, kind, target: str, node) -> None:
-        kinds = self.declared
-        found = kinds.get(target)
-        if found is None:
-            hint = did_you_mean(target, [n for n, k in kinds.items() if k == kind.value])
-            self.checker.error(
-                "E-UNDEFINED", node, f"no {kind.value} region named '{target}'", hint
-            )
-        elif found != kind.value:
-            self.checker.error(
-                "E-KIND",
-                node,
-                f"a {kind.value} fault must target a {kind.value} region; "
-                f"'{target}' is a {found} region",
-            )
 
     # --- static analysis ----------------------------------------------------------------
 

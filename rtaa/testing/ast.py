@@ -21,8 +21,8 @@ import math
 from hypothesis import strategies as st
 
 from rtaa.spec import ast
-from rtaa.spec.compile import SECTIONS
 from rtaa.spec.parser import KEYWORDS, MAX_NESTING
+from rtaa.spec.schema import SECTIONS
 from rtaa.spec.units import UNITS
 
 __all__ = [
