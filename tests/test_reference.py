@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
+from hand_traces import AT_A, AT_B, R1, ROAD, A, B, at, mission
 
 from rtaa.spec.formula import (
     AlwaysP,
-    AtRegion,
     BeforeP,
     Cmp,
     EventuallyP,
@@ -20,31 +19,13 @@ from rtaa.spec.mission import (
     Checkpoint,
     Goal,
     Mission,
-    RestrictedRegion,
-    Road,
     RuleSpec,
     StartState,
     VehicleParams,
 )
 from rtaa.spec.reference import evaluate
 
-ROAD = Road(lanes=4, length=1500.0, speed_limit=30.0)
-A = Checkpoint("A", lane=0, start=300.0, end=360.0)
-B = Checkpoint("B", lane=1, start=500.0, end=560.0, deadline=30.0)
 EARLY = Checkpoint("E", lane=1, start=100.0, end=150.0)
-R1 = RestrictedRegion("R1", lanes=(2, 3), start=600.0, end=800.0)
-AT_A = AtRegion("A", 0, 0, 300.0, 360.0)
-AT_B = AtRegion("B", 1, 1, 500.0, 560.0)
-
-
-def mission(**parts: Any) -> Mission:
-    defaults: dict[str, Any] = {"goal": Goal(start=1400.0)}
-    return Mission("m", ROAD, StartState(1, 0.0, 20.0), **{**defaults, **parts})
-
-
-def at(time: float, position: float, lane: int, *, dy: float = 0.0, **other: Any) -> Sample:
-    values: dict[str, Any] = {"speed": 20.0, **other}
-    return Sample(time, position, lane, lane * ROAD.lane_width + dy, **values)
 
 
 def judged(m: Mission, trace: list[Sample], element: str) -> bool:
