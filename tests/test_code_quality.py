@@ -16,8 +16,16 @@ STDLIB = set(sys.stdlib_module_names) | {"__future__"}
 ROOMS: dict[str, set[str]] = {
     "spec": {"lark", "rtaa.spec"},
     "model": {"numpy", "casadi", "rtaa.model"},
-    "monitor": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.fallback"},
-    "fallback": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.fallback"},
+    "monitor": {
+        "numpy",
+        "casadi",
+        "rtaa.spec",
+        "rtaa.model",
+        "rtaa.monitor",
+        "rtaa.fallback",
+        "rtaa.registry",
+    },
+    "fallback": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.fallback", "rtaa.registry"},
     "testing": {"hypothesis", "numpy", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.testing"},
 }
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
@@ -25,6 +25,7 @@ import numpy as np
 
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
+from rtaa.registry import Registry
 from rtaa.spec.mission import Mission
 
 __all__ = [
@@ -76,31 +77,16 @@ class Fallback(ABC):
         """Forget everything about the previous episode."""
 
 
-FALLBACKS: dict[str, type[Fallback]] = {}
+FALLBACKS: Registry[type[Fallback]] = Registry("fallback")
 """Every registered fallback class, by name."""
 
-
-def register_fallback(name: str) -> Callable[[type[Fallback]], type[Fallback]]:
-    """Class decorator: register a fallback under `name`."""
-
-    def register(cls: type[Fallback]) -> type[Fallback]:
-        if name in FALLBACKS:
-            raise ValueError(f"a fallback named {name!r} is already registered")
-        cls.name = name
-        FALLBACKS[name] = cls
-        return cls
-
-    return register
+register_fallback = FALLBACKS.register
+"""Class decorator: register a fallback under a name."""
 
 
 def make_fallback(name: str, mission: Mission, **options: object) -> Fallback:
     """A new fallback of the registered kind `name` for `mission`."""
-    try:
-        cls = FALLBACKS[name]
-    except KeyError:
-        known = ", ".join(sorted(FALLBACKS)) or "none"
-        raise KeyError(f"no fallback named {name!r}; registered: {known}") from None
-    return cls(mission, **options)
+    return FALLBACKS.lookup(name)(mission, **options)
 
 
 def physical_state_is_finite(inp: MonitorInput) -> bool:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import importlib
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -18,6 +17,7 @@ import numpy as np
 
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
+from rtaa.registry import Registry
 from rtaa.spec.mission import Mission
 
 __all__ = [
@@ -89,21 +89,11 @@ class Monitor(ABC):
         """Forget everything about the previous episode."""
 
 
-MONITORS: dict[str, type[Monitor]] = {}
+MONITORS: Registry[type[Monitor]] = Registry("monitor")
 """Every registered monitor class, by name."""
 
-
-def register_monitor(name: str) -> Callable[[type[Monitor]], type[Monitor]]:
-    """Class decorator: register a monitor under `name`."""
-
-    def register(cls: type[Monitor]) -> type[Monitor]:
-        if name in MONITORS:
-            raise ValueError(f"a monitor named {name!r} is already registered")
-        cls.name = name
-        MONITORS[name] = cls
-        return cls
-
-    return register
+register_monitor = MONITORS.register
+"""Class decorator: register a monitor under a name."""
 
 
 _BUILTINS = ("rtaa.monitor.baselines", "rtaa.monitor.orca", "rtaa.monitor.successor")
@@ -121,9 +111,4 @@ def registered() -> dict[str, type[Monitor]]:
 def make_monitor(name: str, mission: Mission, **options: object) -> Monitor:
     """A new monitor of the registered kind `name` for `mission`."""
     registered()
-    try:
-        cls = MONITORS[name]
-    except KeyError:
-        known = ", ".join(sorted(MONITORS)) or "none"
-        raise KeyError(f"no monitor named {name!r}; registered: {known}") from None
-    return cls(mission, **options)
+    return MONITORS.lookup(name)(mission, **options)
