@@ -49,9 +49,9 @@ _COMPILER_FLAGS = ["-O1"]
 def frames_per_period(simulation_frequency: float, decision_period: float) -> int:
     """Frames per decision period: frequency × period, which must be a whole number ≥ 1.
 
-    The same rule as the world's (`rtaa.sim.world.frames_per_decision`): a
-    period that is not a whole number of frames would be held for a duration
-    that drifts from the one predicted.
+    The world holds commands for exactly this many frames (`rtaa.sim.world`
+    calls this function): a period that is not a whole number of frames would be
+    held for a duration that drifts from the one predicted.
     """
     exact = simulation_frequency * decision_period
     frames = round(exact)

@@ -20,6 +20,7 @@ from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.kinematics import Vehicle
 
+from rtaa.model.vehicle import frames_per_period
 from rtaa.spec.mission import Mission
 
 __all__ = [
@@ -51,14 +52,7 @@ def frames_per_decision(mission: Mission) -> int:
     Raises ValueError when the period is not a whole number of frames, since a
     command would otherwise be held for a period that drifts from the monitor's.
     """
-    exact = mission.simulation.frequency * mission.monitor.step
-    frames = round(exact)
-    if frames < 1 or abs(frames - exact) > 1e-6:
-        raise ValueError(
-            f"decision period {mission.monitor.step} s is not a whole number of frames at "
-            f"{mission.simulation.frequency} Hz (found {exact:g} frames)"
-        )
-    return frames
+    return frames_per_period(mission.simulation.frequency, mission.monitor.step)
 
 
 def highway_config(mission: Mission) -> dict[str, Any]:

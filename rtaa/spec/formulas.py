@@ -18,16 +18,6 @@ __all__ = ["GOAL", "FormulaCompiler"]
 GOAL = "goal"
 """The name by which formulas refer to the goal region (`at goal`)."""
 
-_DIMENSION = {
-    "speed": "speed",
-    "gap": "length",
-    "ttc": "time",
-    "position": "length",
-    "time": "time",
-    "fuel": "fuel",
-}
-
-
 class FormulaCompiler:
     """Compiles the formulas of one mission, reporting errors to `checker`."""
 
@@ -114,7 +104,7 @@ class FormulaCompiler:
             return None
         if var.name == "lane":
             return self.checker.number(q, "a lane", integer=True)
-        return self.checker.quantity(q, _DIMENSION[var.name])
+        return self.checker.quantity(q, f.VARIABLES[var.name])
 
     def _names(self) -> list[str]:
         return [*self.checkpoints, *self.restricted, GOAL]
