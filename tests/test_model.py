@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -63,6 +64,51 @@ def test_casadi_frame_controls_agree_with_numpy_reference(state, command):
 def test_steering_saturates_at_max_steering_when_far_from_target_lane_at_low_speed():
     _after, controls = MODEL.frame(np.array([0, 0, 0, 2.0, 0]), np.array([3, 2.0]))
     assert float(controls[1]) == pytest.approx(math.pi / 3)
+
+
+# The frame advances with sin β taken from the commanded slip; the bicycle under the
+# frame's own reported steering takes the long way (steering → tan → arctan → sin).
+# Low speeds far from the target lane saturate the slip (|z| = 1) and the steering.
+steering_limits = st.sampled_from([math.pi / 3, 0.3, math.pi / 2, 2.0])
+
+
+@settings(max_examples=120, deadline=None)
+@given(state=states, command=commands, max_steering=steering_limits)
+def test_frame_next_state_is_the_bicycle_under_the_frames_own_controls(
+    state, command, max_steering
+):
+    model = _model_with_max_steering(max_steering)
+    after, controls = model.frame(state, command)
+    through_steering = model.bicycle(state, controls)
+    np.testing.assert_allclose(
+        np.array(after).ravel(), np.array(through_steering).ravel(), rtol=0, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("max_steering", [math.pi / 3, math.pi / 2, 2.0])
+@pytest.mark.parametrize("speed", [0.0, 0.5, -0.5])
+def test_saturated_slip_turns_the_heading_at_the_full_steering_rate(max_steering, speed):
+    # Three lanes to go at (nearly) no speed: z = ±1, the steering at its limit.
+    model = _model_with_max_steering(max_steering)
+    after, controls = model.frame(np.array([0, 0, 0, speed, 0]), np.array([3, 0.0]))
+    steering = float(controls[1])
+    assert abs(steering) == pytest.approx(min(max_steering, math.pi / 2))
+    slip = math.atan(math.tan(steering) / 2)
+    heading_rate = speed * math.sin(slip) / (model.config.bicycle.length / 2)
+    assert float(after[2]) == pytest.approx(heading_rate * model.config.frame_dt, abs=1e-15)
+
+
+def test_max_slip_sine_is_the_bicycles_slip_at_full_steering_and_1_past_a_right_angle():
+    assert TrackingGains().max_slip_sine == pytest.approx(
+        math.sin(math.atan(math.tan(math.pi / 3) / 2)), rel=1e-15
+    )
+    assert TrackingGains(max_steering=math.pi / 2).max_slip_sine == 1.0
+    assert TrackingGains(max_steering=2.0).max_slip_sine == 1.0
+
+
+@functools.cache
+def _model_with_max_steering(max_steering: float) -> VehicleModel:
+    return VehicleModel(ModelConfig(gains=TrackingGains(max_steering=max_steering)))
 
 
 def test_rollout_column_k_is_the_state_after_k_plus_1_steps():

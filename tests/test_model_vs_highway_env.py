@@ -1,8 +1,11 @@
 """The model's prediction against what highway-env 1.12 actually does, with no traffic.
 
 Tolerance: 1e-9 on x, y (m), heading (rad) and speed (m/s) at every checked
-instant. The model repeats highway-env's floating-point operations in order,
-so the achieved error is expected to be (and has been measured as) 0.
+instant. The model repeats highway-env's operations except for the slip angle,
+which it takes from the commanded slip without the steering's round trip
+(`rtaa.model.tracking`), and the angle-sum formulas for cos/sin(heading + β);
+both are exact in real arithmetic, so the error is rounding: measured ≤ 3e-14
+(on positions of a few hundred metres).
 """
 
 from __future__ import annotations

@@ -1,11 +1,14 @@
-"""The kinematic bicycle, integrated exactly as highway-env 1.12 does it.
+"""The kinematic bicycle, integrated as highway-env 1.12 does it (to rounding).
 
 highway-env's `Vehicle.step(dt)` is one explicit-Euler step of a bicycle
 model whose wheelbase is half the vehicle length, with the slip angle
 ``beta = arctan(tan(steering) / 2)``; before it, `Vehicle.clip_actions` caps the
 acceleration so that the speed is pulled back inside [MIN_SPEED, MAX_SPEED]
-rather than clipped. The expressions below repeat those operations in the same
-order, so a CasADi evaluation agrees with highway-env to rounding.
+rather than clipped. The expressions below repeat those operations, except
+that the pose advances with sin β and cos β = sqrt(1 - sin²β) (|β| ≤ π/2) and
+the angle-sum formulas for cos(heading + β) and sin(heading + β): equal in real
+arithmetic, so a CasADi evaluation agrees with highway-env to rounding. The
+tracking law hands the frame sin β directly (`bicycle_step_at_slip`).
 
 The functions are written on CasADi expressions (`SX` or `MX`), so the monitor's
 prediction and the fallback's optimal-control problem share them.
@@ -28,6 +31,7 @@ __all__ = [
     "X",
     "Y",
     "bicycle_step",
+    "bicycle_step_at_slip",
     "limit_acceleration",
 ]
 
@@ -85,11 +89,20 @@ def bicycle_step(
     be limited (`limit_acceleration`). Position and heading advance with the
     speed at the start of the frame, then the speed with the acceleration.
     """
+    slip_sine = ca.sin(ca.atan(1 / 2 * ca.tan(steering)))
+    return bicycle_step_at_slip(state, acceleration, slip_sine, dt, params)
+
+
+def bicycle_step_at_slip(
+    state: ca.SX, acceleration: ca.SX, slip_sine: ca.SX, dt: float, params: BicycleParams
+) -> ca.SX:
+    """`bicycle_step` given sin β of the slip angle β ∈ [-π/2, π/2] instead of the steering."""
     x, y, heading, speed = state[X], state[Y], state[HEADING], state[SPEED]
-    beta = ca.atan(1 / 2 * ca.tan(steering))
+    slip_cosine = ca.sqrt(1 - slip_sine * slip_sine)
+    heading_cosine, heading_sine = ca.cos(heading), ca.sin(heading)
     return ca.vertcat(
-        x + speed * ca.cos(heading + beta) * dt,
-        y + speed * ca.sin(heading + beta) * dt,
-        heading + speed * ca.sin(beta) / (params.length / 2) * dt,
+        x + speed * (heading_cosine * slip_cosine - heading_sine * slip_sine) * dt,
+        y + speed * (heading_sine * slip_cosine + heading_cosine * slip_sine) * dt,
+        heading + speed * slip_sine / (params.length / 2) * dt,
         speed + acceleration * dt,
     )

@@ -29,6 +29,7 @@ from rtaa.model.bicycle import (
     BicycleParams,
     Y,
     bicycle_step,
+    bicycle_step_at_slip,
     limit_acceleration,
 )
 from rtaa.model.command import LANE_STEP
@@ -133,12 +134,10 @@ class VehicleModel:
         cfg = self.config
         state = ca.SX.sym("state", STATE_SIZE)
         controls = ca.SX.sym("controls", 2)
-        # The fuel rate sees the acceleration actually applied, after limiting.
         acceleration = limit_acceleration(state[SPEED], controls[ACCELERATION], cfg.bicycle)
         pose = bicycle_step(state, acceleration, controls[STEERING], cfg.frame_dt, cfg.bicycle)
-        fuel = state[FUEL] + cfg.fuel.rate(state[SPEED], acceleration) * cfg.frame_dt
         return ca.Function(
-            "bicycle", [state, controls], [ca.vertcat(pose, fuel)],
+            "bicycle", [state, controls], [self._with_fuel(state, pose, acceleration)],
             ["state", "controls"], ["next"],
         )
 
@@ -147,17 +146,25 @@ class VehicleModel:
         state = ca.SX.sym("state", STATE_SIZE)
         command = ca.SX.sym("command", COMMAND_SIZE)
         target_y = command[0] * cfg.lane_width
-        acceleration, steering = tracking_controls(
-            state, target_y, command[1], cfg.gains, cfg.bicycle.length
-        )
-        # Report the acceleration actually applied (limiting is idempotent, so the
-        # bicycle's own limiting leaves it unchanged).
-        applied = limit_acceleration(state[SPEED], acceleration, cfg.bicycle)
-        controls = ca.vertcat(applied, steering)
+        tracked = tracking_controls(state, target_y, command[1], cfg.gains, cfg.bicycle.length)
+        applied = limit_acceleration(state[SPEED], tracked.acceleration, cfg.bicycle)
+        # The bicycle's slip angle under the steering comes from the commanded slip
+        # directly (rtaa.model.tracking), so `next` does not go through the steering.
+        pose = bicycle_step_at_slip(state, applied, tracked.slip_sine, cfg.frame_dt, cfg.bicycle)
         return ca.Function(
-            "frame", [state, command], [self.bicycle(state, controls), controls],
+            "frame", [state, command],
+            [self._with_fuel(state, pose, applied), ca.vertcat(applied, tracked.steering)],
             ["state", "command"], ["next", "controls"],
         )
+
+    def _with_fuel(self, state: ca.SX, pose: ca.SX, acceleration: ca.SX) -> ca.SX:
+        """The next model state: `pose` and the fuel used over the frame.
+
+        The fuel rate sees the acceleration actually applied, after limiting.
+        """
+        cfg = self.config
+        fuel = state[FUEL] + cfg.fuel.rate(state[SPEED], acceleration) * cfg.frame_dt
+        return ca.vertcat(pose, fuel)
 
     def _build_step(self) -> ca.Function:
         state = ca.SX.sym("state", STATE_SIZE)
