@@ -17,7 +17,7 @@ import numpy.typing as npt
 from rtaa.model.bicycle import STATE_SIZE
 from rtaa.model.vehicle import COMMAND_SIZE, VehicleModel
 
-__all__ = ["SuccessorPredictor"]
+__all__ = ["SuccessorPredictor", "bind_buffers"]
 
 
 class SuccessorPredictor:
@@ -42,10 +42,9 @@ class SuccessorPredictor:
         self._successors = np.zeros((candidates * horizon, STATE_SIZE))
         self._view = self._successors.reshape(candidates, horizon, STATE_SIZE)
         # The buffer keeps raw pointers into these arrays: they live as long as self.
-        self._buffer, self._evaluate = self.function.buffer()
-        _bind(self._buffer.set_arg, 0, self._state)
-        _bind(self._buffer.set_arg, 1, self._commands)
-        _bind(self._buffer.set_res, 0, self._successors)
+        self._buffer, self._evaluate = bind_buffers(
+            self.function, (self._state, self._commands), (self._successors,)
+        )
 
     def predict(
         self, state: npt.ArrayLike, commands: npt.ArrayLike
@@ -61,8 +60,21 @@ class SuccessorPredictor:
         return self._view
 
 
-def _bind(setter: Any, index: int, array: Any) -> None:
+def bind_buffers(
+    function: Any, inputs: tuple[np.ndarray, ...], outputs: tuple[np.ndarray, ...]
+) -> tuple[Any, Any]:
+    """`function.buffer()` with input i read from `inputs[i]` and output i written to
+    `outputs[i]`, by memory: (buffer, evaluate), where ``evaluate()`` runs the function.
+
+    The buffer keeps raw pointers into the arrays: keep them (and the buffer)
+    alive as long as `evaluate` is called. The binding rejects arrays that are
+    too small or not contiguous.
+    """
+    buffer, evaluate = function.buffer()
     # casadi's type stub lists a byte-size argument that the Python binding
-    # takes from the memoryview itself; the binding also rejects buffers that
-    # are too small or not contiguous.
-    setter(index, memoryview(array))
+    # takes from the memoryview itself.
+    for i, array in enumerate(inputs):
+        buffer.set_arg(i, memoryview(array))  # type: ignore[arg-type]
+    for i, array in enumerate(outputs):
+        buffer.set_res(i, memoryview(array))  # type: ignore[arg-type]
+    return buffer, evaluate

@@ -47,6 +47,7 @@ from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.compiled import model_config, shared_model
 from rtaa.monitor.kernel import AdmissibilityKernel
+from rtaa.monitor.mission_kernel import MissionKernel
 from rtaa.monitor.reachable import TrafficBounds, traffic_bounds
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
@@ -122,7 +123,9 @@ class SuccessorSafeMonitor(_Guarded):
     mission's `monitor.horizon`), `fallback` (a `Fallback` or a registered name,
     default ``"conservative"``), `traffic` (`TrafficBounds` of the other
     vehicles, or a name of `TRAFFIC_MODELS`; default ``"highway-env"``), `jit`
-    (compile the hot path with the C compiler, default True).
+    (compile the hot path with the C compiler, default True), `compiled_sm`
+    (check S_m with `MissionKernel`, default True; False steps the Python
+    automaton and bound at every successor, the reference it is tested against).
     """
 
     checks_platform: ClassVar[bool] = True
@@ -137,6 +140,7 @@ class SuccessorSafeMonitor(_Guarded):
         fallback: Fallback | str = "conservative",
         traffic: TrafficBounds | str | None = None,
         jit: bool = True,
+        compiled_sm: bool = True,
     ) -> None:
         super().__init__(mission, fallback)
         horizon = mission.monitor.horizon if horizon is None else horizon
@@ -147,9 +151,8 @@ class SuccessorSafeMonitor(_Guarded):
         self.traffic = traffic_bounds(traffic)
         """Bounds on what the other vehicles can do."""
         self.jit = jit
-        self.kernel = AdmissibilityKernel(
-            mission, horizon, max(mission.traffic.vehicles, 1), self.traffic, jit
-        )
+        self.compiled_sm = compiled_sm and self.checks_mission
+        self.kernel = self._build_kernels(max(mission.traffic.vehicles, 1))
         """The compiled prediction and S_p check (grown when more vehicles appear)."""
         self._predictors: dict[int, SuccessorPredictor] = {}
 
@@ -178,7 +181,7 @@ class SuccessorSafeMonitor(_Guarded):
         platform_k = int(first_k) if self.checks_platform else 0
         if isinstance(state, MissionState):
             last = platform_k - 1 if platform_k else self.horizon
-            violation = self._mission_violation(kernel, inp, state, last)
+            violation = self._mission_check(kernel, inp, state, last)
             if violation is not None:
                 return violation, successors
         if not platform_k:
@@ -187,6 +190,25 @@ class SuccessorSafeMonitor(_Guarded):
         value = float(kernel.steps[platform_k - 1, int(code) - 1])
         margin = value - getattr(self.mission.platform, predicate)
         return Violation(predicate, "S_p", platform_k, margin), successors
+
+    def _mission_check(
+        self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
+    ) -> Violation | None:
+        """The first (x̂_{t+k}, ẑ_{t+k}) ∉ S_m for k ≤ last, or None: from the compiled
+        `MissionKernel` when there is one, explained (and in its two uncompiled
+        cases decided) by the Python loop."""
+        fast = self.mission_kernel
+        if last == 0:
+            return None
+        if fast is not None:
+            first_k, needs_python = fast.evaluate(state, inp.time)
+            if not needs_python:
+                if not 0 < first_k <= last:
+                    return None
+                violation = self._mission_violation(kernel, inp, state, first_k)
+                # The two agree (the tests hold them to it); should they not, reject.
+                return violation or Violation("S_m", "S_m", first_k, math.nan)
+        return self._mission_violation(kernel, inp, state, last)
 
     def _mission_violation(
         self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
@@ -223,12 +245,23 @@ class SuccessorSafeMonitor(_Guarded):
             state = self.admissibility.automaton.step(state, sample)
         return state
 
+    def _build_kernels(self, vehicles: int) -> AdmissibilityKernel:
+        """The prediction kernel for `vehicles` others and the S_m kernel on its buffers."""
+        kernel = AdmissibilityKernel(self.mission, self.horizon, vehicles, self.traffic, self.jit)
+        self.mission_kernel: MissionKernel | None = None
+        """S_m compiled on `kernel`'s outputs; None with `compiled_sm` off or a mission
+        with too many checkpoints (S_m is then checked in Python)."""
+        if self.compiled_sm:
+            self.mission_kernel = MissionKernel.build(
+                self.mission, self.horizon, kernel.frames_per_step, kernel.config.frame_dt,
+                kernel.frames, kernel.steps, kernel.events, self.jit,
+            )
+        return kernel
+
     def _kernel_for(self, vehicles: int) -> AdmissibilityKernel:
         if vehicles > self.kernel.slots:
-            # More traffic than the mission declared: a bigger kernel, built once.
-            self.kernel = AdmissibilityKernel(
-                self.mission, self.horizon, vehicles, self.traffic, self.jit
-            )
+            # More traffic than the mission declared: bigger kernels, built once.
+            self.kernel = self._build_kernels(vehicles)
         return self.kernel
 
     # --- the prediction, for other parts ------------------------------------------

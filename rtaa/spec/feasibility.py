@@ -5,7 +5,9 @@ on the time and fuel needed to visit the remaining checkpoints (in order, with
 the lane changes they need) and reach the goal fits in the deadlines and the
 budget. This module computes that bound for a mission and a `Progress`: once,
 from the start state, for `rtaa check` (`analyse`), and at run time on every
-predicted successor (`FeasibilityBound`, precomputed once per mission).
+predicted successor (`FeasibilityBound`, precomputed once per mission; the
+successor-safe monitor evaluates a compiled twin of it, term by term the same,
+`rtaa.monitor.mission_kernel`).
 
 The bound is sound for every vehicle that obeys two physical limits, and never
 over-estimates for one (docs/physics.md gives the argument term by term):
@@ -35,7 +37,9 @@ __all__ = [
     "FeasibilityBound",
     "Finding",
     "Obligation",
+    "Plan",
     "Progress",
+    "Stop",
     "analyse",
     "is_feasible",
     "lower_bound",
@@ -135,11 +139,12 @@ def _floor(value: float, decimals: int) -> float:
 
 
 @dataclass(frozen=True, slots=True)
-class _Stop:
-    """A checkpoint as the bound needs it."""
+class Stop:
+    """A remaining checkpoint as the bound needs it."""
 
     name: str
     index: int
+    """Its place among the mission's checkpoints (declaration order)."""
     start: float
     end: float
     reach: float
@@ -148,15 +153,17 @@ class _Stop:
     band_high: float
     """Lateral positions counted as its lane, m (outer lanes extend off the road)."""
     deadline: float
+    """Mission time by which it must be visited, s; inf without a deadline."""
 
 
 @dataclass(frozen=True, slots=True)
-class _Plan:
-    """What depends only on which checkpoints remain: the visiting orders to try."""
+class Plan:
+    """What depends only on which checkpoints remain: the visiting orders to try
+    (`FeasibilityBound.plan`)."""
 
-    stops: tuple[_Stop, ...]
-    sequences: tuple[tuple[_Stop, ...], ...]
-    loose: tuple[_Stop, ...] = ()
+    stops: tuple[Stop, ...]
+    sequences: tuple[tuple[Stop, ...], ...]
+    loose: tuple[Stop, ...] = ()
     """Checkpoints bounded one by one (too many orders to try them all)."""
     failure: Obligation | None = None
 
@@ -193,11 +200,11 @@ def _span(start: float, end: float) -> str:
     return f"{start:g}–{end:g} m" if end < _INF else f"from {start:g} m"
 
 
-def _respects(seq: tuple[_Stop, ...], ordered: tuple[_Stop, ...]) -> bool:
+def _respects(seq: tuple[Stop, ...], ordered: tuple[Stop, ...]) -> bool:
     return tuple(s for s in seq if s in ordered) == ordered
 
 
-def _fits(seq: tuple[_Stop, ...]) -> bool:
+def _fits(seq: tuple[Stop, ...]) -> bool:
     """Whether positions allow this order at all (from any start position)."""
     furthest = -_INF
     for stop in seq:
@@ -242,7 +249,7 @@ class FeasibilityBound:
         # but past goal.end the goal can never be reached.
         last = goal.start if goal.lanes is None else goal.end
         self._stops = {
-            c.name: _Stop(
+            c.name: Stop(
                 c.name,
                 i,
                 c.start,
@@ -257,7 +264,7 @@ class FeasibilityBound:
         self._budget_time = _INF if mission.budget.time is None else mission.budget.time
         self._budget_fuel = _INF if mission.budget.fuel is None else mission.budget.fuel
         self._fuel = (vehicle.fuel_idle, vehicle.fuel_per_metre, vehicle.fuel_drag)
-        self._plans: dict[tuple[str, ...], _Plan] = {}
+        self._plans: dict[tuple[str, ...], Plan] = {}
 
     @classmethod
     def from_mission(
@@ -268,15 +275,46 @@ class FeasibilityBound:
         by one instead of trying every visiting order."""
         return cls(mission, max_enumerated)
 
+    # --- what an evaluation reads; public for compiled twins of the bound -----
+
+    @property
+    def speed_limit(self) -> float:
+        """The road's speed limit, m/s (v_max is the larger of it and the current speed)."""
+        return self._limit
+
+    @property
+    def lateral(self) -> float:
+        """Seconds per metre of lateral travel, at least (lane_change_time / lane_width)."""
+        return self._lateral
+
+    @property
+    def goal_band(self) -> tuple[float, float]:
+        """Lateral positions counted as the goal's lanes, m."""
+        return self._goal_band
+
+    @property
+    def budget(self) -> tuple[float, float]:
+        """(time budget s, fuel budget L); inf when not set."""
+        return self._budget_time, self._budget_fuel
+
+    @property
+    def fuel_constants(self) -> tuple[float, float, float]:
+        """(idle L/s, per metre L/m, drag L·s²/m³) of the fuel lower bound."""
+        return self._fuel
+
     # --- visiting orders: they depend only on `remaining`, so they are cached --
 
-    def _plan(self, remaining: tuple[str, ...]) -> _Plan:
+    def plan(self, remaining: tuple[str, ...]) -> Plan:
+        """The visiting orders tried when `remaining` checkpoints are left (cached).
+
+        Raises ValueError when `remaining` names a checkpoint the mission lacks.
+        """
         plan = self._plans.get(remaining)
         if plan is None:
             plan = self._plans[remaining] = self._make_plan(remaining)
         return plan
 
-    def _make_plan(self, remaining: tuple[str, ...]) -> _Plan:
+    def _make_plan(self, remaining: tuple[str, ...]) -> Plan:
         unknown = sorted(set(remaining) - self._stops.keys())
         if unknown:
             raise ValueError(f"progress names unknown checkpoints {unknown}")
@@ -284,10 +322,10 @@ class FeasibilityBound:
         stops = tuple(s for s in self._stops.values() if s.name in left)
         failure = self._static_failure(stops)
         if failure is not None:
-            return _Plan(stops, (), failure=failure)
+            return Plan(stops, (), failure=failure)
         ordered = tuple(self._stops[n] for n in self._order if n in left)
         unordered = tuple(s for s in stops if s not in ordered)
-        sequences: tuple[tuple[_Stop, ...], ...] = ()
+        sequences: tuple[tuple[Stop, ...], ...] = ()
         if len(stops) <= self._max_enumerated:
             sequences = tuple(
                 seq
@@ -297,12 +335,12 @@ class FeasibilityBound:
             if not sequences:
                 names = ", ".join(s.name for s in stops)
                 why = f"no order of visiting checkpoints {names} fits their ranges"
-                return _Plan(stops, (), failure=_impossible("order", why))
+                return Plan(stops, (), failure=_impossible("order", why))
         if not sequences or len(sequences) > MAX_ORDERS:
-            return _Plan(stops, (ordered,), loose=unordered)
-        return _Plan(stops, sequences)
+            return Plan(stops, (ordered,), loose=unordered)
+        return Plan(stops, sequences)
 
-    def _static_failure(self, stops: tuple[_Stop, ...]) -> Obligation | None:
+    def _static_failure(self, stops: tuple[Stop, ...]) -> Obligation | None:
         """An obligation broken whatever the vehicle's state, or None."""
         left = {s.name for s in stops}
         pending = [n for n in self._order if n in left]
@@ -321,7 +359,7 @@ class FeasibilityBound:
                                    f"({_span(stop.start, stop.end)}) lies beyond {why}")
         # Position never decreases, so an ordered checkpoint is visited at or past
         # the start of every checkpoint the order puts before it.
-        furthest: _Stop | None = None
+        furthest: Stop | None = None
         for name in pending:
             stop = self._stops[name]
             if furthest is not None and stop.reach < furthest.start:
@@ -348,7 +386,7 @@ class FeasibilityBound:
             then into checkpoint k's lane at lateral speed ≤ lane_width / lane_change_time.
         The earliest over all orders the positions allow bounds every real drive.
         """
-        plan = self._plan(p.remaining)
+        plan = self.plan(p.remaining)
         if plan.failure is not None:
             return plan.failure
         x, t0 = p.position, p.time
@@ -408,7 +446,7 @@ class FeasibilityBound:
                                f"their ranges from {x:.1f} m")
         return earliest, best_goal, far - x
 
-    def _passed(self, stop: _Stop, x: float) -> Obligation:
+    def _passed(self, stop: Stop, x: float) -> Obligation:
         if x > stop.end:
             why = f"is already passed at {x:.1f} m without a visit"
         else:
@@ -457,7 +495,7 @@ class FeasibilityBound:
         earliest, goal_time, fuel = found
         out = [
             Obligation(f"checkpoint {s.name}", earliest[s.index], s.deadline, "s")
-            for s in self._plan(p.remaining).stops
+            for s in self.plan(p.remaining).stops
             if s.deadline < _INF
         ]
         if self._budget_time < _INF:
@@ -468,12 +506,12 @@ class FeasibilityBound:
 
     def is_feasible(self, p: Progress) -> bool:
         """True when every obligation from `p` has a margin ≥ 0 (as `obligations`,
-        without building them: this is the call a monitor makes per successor)."""
+        without building them: the check of S_m at a state)."""
         found = self._needs(p)
         if isinstance(found, Obligation):
             return False
         earliest, goal_time, fuel = found
-        for s in self._plan(p.remaining).stops:
+        for s in self.plan(p.remaining).stops:
             if not earliest[s.index] <= s.deadline:
                 return False
         return goal_time <= self._budget_time and fuel <= self._budget_fuel

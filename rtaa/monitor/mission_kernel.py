@@ -1,0 +1,368 @@
+"""S_m along the predicted successors as one compiled CasADi Function.
+
+`MissionKernel` is the successor-safe monitor's S_m on its hot path. From the
+frames, the per-successor S_p values and the region-entry frames that
+`rtaa.monitor.kernel.AdmissibilityKernel` computed, and from z_t, it steps the
+mission automaton along the prediction exactly as
+`SuccessorSafeMonitor._mission_violation` does in Python — at the frame of a
+period at which the ego enters a region atom, then at x̂_{t+k} — and checks
+(x̂_{t+k}, ẑ_{t+k}) against S_m: no rejecting location, and the feasibility
+lower bound of `rtaa.spec.feasibility` fits. It returns the first k at which
+(x̂, ẑ) ∉ S_m, or 0.
+
+Everything is translated term by term from the Python definitions, which stay
+the reference (the tests hold the two equal on generated missions and
+states):
+
+- state formulas and clock guards of `rtaa.spec.predicates` become SX
+  comparisons and logic (`_formula`), each component's locations a chain of
+  ``if_else`` over its edges in the order they are tried (`automaton_function`);
+- the bound is built for every set of remaining checkpoints from its
+  `FeasibilityBound.plan` (the visiting orders are fixed per set), and the set
+  the automaton has left at ẑ_{t+k} selects one (`feasibility_function`).
+
+Two cases fall back to the Python path, which `needs_python` reports: a period
+in which the ego enters region atoms at two different frames (Python steps at
+each; the kernel steps at one), and missions with more than
+`MAX_COMPILED_CHECKPOINTS` checkpoints (2^n bounds would be built), for which
+no kernel is built at all (`MissionKernel.build` returns None).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from rtaa.model.predictor import bind_buffers
+from rtaa.monitor.compiled import compiled
+from rtaa.monitor.kernel import _lane_of as lane_of
+from rtaa.spec.automaton import MissionAutomaton, MissionState
+from rtaa.spec.feasibility import FeasibilityBound, Plan
+from rtaa.spec.formula import AtRegion, Cmp, Conj, Const, Disj, Neg, Overlaps, StateFormula
+from rtaa.spec.mission import Mission
+from rtaa.spec.predicates import VISITED, PredicateAutomaton, Update
+
+__all__ = [
+    "MAX_COMPILED_CHECKPOINTS",
+    "SAMPLE_FIELDS",
+    "MissionKernel",
+    "automaton_function",
+    "feasibility_function",
+]
+
+MAX_COMPILED_CHECKPOINTS = 4
+"""Most checkpoints for which S_m is compiled (one bound per subset: 16)."""
+
+_INF = math.inf
+
+SAMPLE_FIELDS = ("time", "position", "lane", "y", "speed", "gap", "ttc", "fuel")
+"""A sample as the compiled functions read it: the fields of `rtaa.spec.formula.Sample`."""
+_Sample = dict[str, Any]
+
+
+# --- the mission automaton -------------------------------------------------------
+
+_COMPARE = {
+    "<": lambda a, b: a < b, "<=": lambda a, b: a <= b, ">": lambda a, b: a > b,
+    ">=": lambda a, b: a >= b, "==": lambda a, b: a == b, "!=": lambda a, b: a != b,
+}
+
+
+def _all(terms: list[Any]) -> Any:
+    out: Any = ca.SX(1)
+    for term in terms:
+        out = ca.logic_and(out, term)
+    return out
+
+
+def _any(terms: list[Any]) -> Any:
+    out: Any = ca.SX(0)
+    for term in terms:
+        out = ca.logic_or(out, term)
+    return out
+
+
+def _within(value: Any, low: float, high: float) -> Any:
+    return ca.logic_and(value >= low, value <= high)
+
+
+def _formula(f: StateFormula, s: _Sample) -> Any:
+    """`f.holds(s)` as an SX expression (1 true, 0 false), as `automaton._source` reads it."""
+    if isinstance(f, Const):
+        return ca.SX(1 if f.value else 0)
+    if isinstance(f, Cmp):
+        return _COMPARE[f.op](s[f.var], float(f.value))
+    if isinstance(f, AtRegion):
+        lane = _within(s["lane"], int(f.lane_low), int(f.lane_high))
+        return ca.logic_and(lane, _within(s["position"], f.start, f.end))
+    if isinstance(f, Overlaps):
+        band = ca.logic_and(s["y"] - f.half_width < f.y_high, s["y"] + f.half_width > f.y_low)
+        return ca.logic_and(_within(s["position"], f.start, f.end), band)
+    if isinstance(f, Neg):
+        return ca.logic_not(_formula(f.operand, s))
+    if isinstance(f, Conj):
+        return _all([_formula(g, s) for g in f.operands])
+    if isinstance(f, Disj):
+        return _any([_formula(g, s) for g in f.operands])
+    raise TypeError(f"unknown state formula {f!r}")
+
+
+def _component_step(a: PredicateAutomaton, location: Any, register: Any, s: _Sample) -> Any:
+    """(location, register) of component `a` after reading `s`: in each location the
+    first enabled edge fires; with none, the component stays."""
+    new_location, new_register = location, register
+    for source in range(len(a.locations)):
+        target, value = ca.SX(source), register
+        for e in reversed(a.outgoing(source)):
+            condition = _formula(e.guard, s)
+            if e.clock is not None:
+                condition = ca.logic_and(
+                    _COMPARE[e.clock.op](s["time"] - register, e.clock.bound), condition
+                )
+            after = {Update.KEEP: register, Update.SET: s["time"], Update.CLEAR: ca.SX(0.0)}
+            target = ca.if_else(condition, e.target, target)
+            value = ca.if_else(condition, after[e.update], value)
+        if a.outgoing(source):
+            here = location == source
+            new_location = ca.if_else(here, target, new_location)
+            new_register = ca.if_else(here, value, new_register)
+    return new_location, new_register
+
+
+def automaton_function(automaton: MissionAutomaton) -> ca.Function:
+    """`MissionAutomaton.step` as an SX Function:
+    step:(locations[n], registers[n], sample[8]) → (locations[n], registers[n]),
+    the sample's fields in `SAMPLE_FIELDS` order."""
+    n = len(automaton.components)
+    locations, registers = ca.SX.sym("locations", n), ca.SX.sym("registers", n)
+    sample = ca.SX.sym("sample", len(SAMPLE_FIELDS))
+    s = dict(zip(SAMPLE_FIELDS, (sample[i] for i in range(len(SAMPLE_FIELDS))), strict=True))
+    moved = [
+        _component_step(a, locations[i], registers[i], s)
+        for i, a in enumerate(automaton.components)
+    ]
+    return ca.Function(
+        "step", [locations, registers, sample],
+        [ca.vertcat(*(m[0] for m in moved)), ca.vertcat(*(m[1] for m in moved))],
+        ["locations", "registers", "sample"], ["next_locations", "next_registers"],
+    )
+
+
+def _rejecting(automaton: MissionAutomaton, locations: Any) -> Any:
+    return _any([
+        locations[i] == k
+        for i, a in enumerate(automaton.components)
+        for k, loc in enumerate(a.locations)
+        if loc.rejecting
+    ])
+
+
+# --- the feasibility bound ------------------------------------------------------
+
+
+def _interval_gap(low: Any, high: Any, band_low: float, band_high: float) -> Any:
+    # feasibility._gap
+    return ca.if_else(high < band_low, band_low - high,
+                      ca.if_else(low > band_high, low - band_high, 0.0))
+
+
+def _least_fuel(bound: FeasibilityBound, distance: Any, least_time: Any, time_left: Any) -> Any:
+    # FeasibilityBound._least_fuel, with the branches on constants taken here.
+    idle, per_metre, drag = bound.fuel_constants
+    low = ca.fmax(least_time, 0.0)
+    best = distance * (2.0 * drag / idle) ** (1.0 / 3.0) if idle > 0 else _INF
+    duration = ca.fmin(ca.fmax(best, low), ca.fmax(time_left, low))
+    spent = ca.if_else(
+        duration == _INF,
+        per_metre * distance,
+        idle * duration + per_metre * distance + drag * distance**3 / duration**2,
+    )
+    return ca.if_else(distance <= 0.0, idle * low, spent)
+
+
+def _plan_feasible(bound: FeasibilityBound, plan: Plan, s: _Sample) -> Any:
+    """`FeasibilityBound.is_feasible` at `s` with `plan`'s checkpoints left, on SX."""
+    if plan.failure is not None:
+        return ca.SX(0)
+    if plan.loose:
+        raise ValueError("loose checkpoints are not compiled")
+    goal = bound.mission.goal
+    x, t0, y = s["position"], s["time"], s["y"]
+    finite = _all([ca.fabs(s[v]) < _INF for v in ("position", "time", "speed", "fuel", "y")])
+    inv_v = 1.0 / ca.fmax(bound.speed_limit, s["speed"])
+    k = bound.lateral
+    far = ca.fmax(x, goal.start)
+    reachable = [x <= stop.reach for stop in plan.stops]
+    for stop in plan.stops:
+        far = ca.fmax(far, stop.start)
+    earliest: dict[int, Any] = {}
+    best_goal: Any = ca.SX(_INF)
+    g_low, g_high = bound.goal_band
+    for seq in plan.sequences:
+        # The plan's orders fit their ranges, so with x within every reach the
+        # Python loop never breaks: every sequence counts.
+        pos, now, low, high = x, t0, y, y
+        for stop in seq:
+            pos = ca.fmax(pos, stop.start)
+            gap = _interval_gap(low, high, stop.band_low, stop.band_high)
+            t = ca.fmax(t0 + (pos - x) * inv_v, now + gap * k)
+            if k == 0.0:
+                low, high = ca.SX(stop.band_low), ca.SX(stop.band_high)
+            else:
+                r = ca.fmax((t - now) / k, gap)
+                edge = ca.if_else(high < stop.band_low, stop.band_low, stop.band_high)
+                low2, high2 = ca.fmax(low - r, stop.band_low), ca.fmin(high + r, stop.band_high)
+                crossed = low2 > high2  # binary rounding at a band edge
+                low, high = ca.if_else(crossed, edge, low2), ca.if_else(crossed, edge, high2)
+            now = t
+            earliest[stop.index] = ca.fmin(earliest.get(stop.index, _INF), t)
+        t_goal = ca.fmax(t0 + (far - x) * inv_v, now + _interval_gap(low, high, g_low, g_high) * k)
+        best_goal = ca.fmin(best_goal, t_goal)
+    budget_time, budget_fuel = bound.budget
+    fits = [finite, far <= goal.end, best_goal < _INF, *reachable]
+    fits += [earliest[stop.index] <= stop.deadline for stop in plan.stops]
+    fits.append(best_goal <= budget_time)
+    if budget_fuel < _INF:
+        fuel = s["fuel"] + _least_fuel(bound, far - x, best_goal - t0, budget_time - t0)
+        fits.append(fuel <= budget_fuel)
+    return _all(fits)
+
+
+def feasibility_function(mission: Mission) -> ca.Function:
+    """`FeasibilityBound.is_feasible` as an SX Function:
+    feasible:(visited[c], sample[8]) → 1 or 0, where visited[j] is 1 when
+    checkpoint j (declaration order) is visited and the rest remain; the
+    sample's fields in `SAMPLE_FIELDS` order.
+
+    Raises ValueError for more than `MAX_COMPILED_CHECKPOINTS` checkpoints."""
+    names = tuple(c.name for c in mission.checkpoints)
+    if len(names) > MAX_COMPILED_CHECKPOINTS:
+        raise ValueError(f"{len(names)} checkpoints: S_m is compiled for at most "
+                         f"{MAX_COMPILED_CHECKPOINTS}")
+    bound = FeasibilityBound.from_mission(mission)
+    visited = ca.SX.sym("visited", len(names))
+    sample = ca.SX.sym("sample", len(SAMPLE_FIELDS))
+    s = dict(zip(SAMPLE_FIELDS, (sample[i] for i in range(len(SAMPLE_FIELDS))), strict=True))
+    selected = []
+    for mask in range(2 ** len(names)):
+        remaining = tuple(n for j, n in enumerate(names) if not mask >> j & 1)
+        chosen = _all([
+            visited[j] != 0 if mask >> j & 1 else visited[j] == 0 for j in range(len(names))
+        ])
+        selected.append(ca.logic_and(chosen, _plan_feasible(bound, bound.plan(remaining), s)))
+    return ca.Function(
+        "feasible", [visited, sample], [_any(selected)], ["visited", "sample"], ["feasible"]
+    )
+
+
+# --- the Function ---------------------------------------------------------------
+
+
+def _build(mission: Mission, horizon: int, frames_per_step: int, frame_dt: float,
+           regions: int) -> ca.Function:
+    """(frames[5×HF], steps[5×H], events[regions×H], t0, locations[n], registers[n])
+    → summary[2] = (first k with (x̂, ẑ) ∉ S_m or 0, 1 when the Python path is needed)."""
+    automaton = MissionAutomaton.from_mission(mission)
+    step, feasible = automaton_function(automaton), feasibility_function(mission)
+    checkpoints = [i for i, a in enumerate(automaton.components) if a.kind == "checkpoint"]
+    road = mission.road
+    n, f_count = len(automaton.components), frames_per_step
+    frames = ca.SX.sym("frames", 5, horizon * f_count)
+    steps = ca.SX.sym("steps", 5, horizon)
+    events = ca.SX.sym("events", regions, horizon)
+    t0 = ca.SX.sym("t0")
+    locations_in = ca.SX.sym("locations", n)
+    registers_in = ca.SX.sym("registers", n)
+    locations, registers = locations_in, registers_in
+    first_k: Any = ca.SX(0)
+    needs_python: Any = ca.SX(0)
+    for k in range(1, horizon + 1):
+        gap, ttc, lane, earliest = (steps[row, k - 1] for row in (0, 1, 3, 4))
+        # The one frame of period k at which the ego enters a region atom, if any.
+        entering = earliest < f_count - 1
+        others = [ca.logic_and(events[r, k - 1] < f_count - 1, events[r, k - 1] != earliest)
+                  for r in range(regions)]
+        needs_python = ca.logic_or(needs_python, _any(others))
+        base = (k - 1) * f_count
+        state = ca.SX.zeros(5)
+        for f in range(f_count - 1):
+            state += ca.if_else(earliest == f, frames[:, base + f], 0.0)
+        entry = ca.vertcat(
+            t0 + (base + earliest + 1) * frame_dt, state[0],
+            lane_of(state[1], road.lane_width, road.lanes), state[1], state[3], gap, ttc,
+            state[4],
+        )
+        entered_locations, entered_registers = step(locations, registers, entry)
+        locations = ca.if_else(entering, entered_locations, locations)
+        registers = ca.if_else(entering, entered_registers, registers)
+        # x̂_{t+k} itself.
+        successor = frames[:, base + f_count - 1]
+        sample = ca.vertcat(
+            t0 + float(k * f_count * frame_dt), successor[0], lane, successor[1], successor[3],
+            gap, ttc, successor[4],
+        )
+        locations, registers = step(locations, registers, sample)
+        visited = ca.vertcat(*(locations[i] == VISITED for i in checkpoints))
+        outside = ca.logic_or(
+            _rejecting(automaton, locations), ca.logic_not(feasible(visited, sample))
+        )
+        first_k = ca.if_else(ca.logic_and(first_k == 0, outside), k, first_k)
+    summary = ca.cse(ca.vertcat(first_k, needs_python))
+    return ca.Function(
+        "mission_sm", [frames, steps, events, t0, locations_in, registers_in], [summary],
+        ["frames", "steps", "events", "t0", "locations", "registers"], ["summary"],
+    )
+
+
+class MissionKernel:
+    """S_m of one mission along H predicted successors, on the prediction kernel's
+    output buffers; build it with `build`.
+
+    `evaluate(state, t0)` returns (first k with (x̂, ẑ) ∉ S_m or 0, whether the
+    Python path must decide instead), reading the arrays given at construction.
+    """
+
+    def __init__(self, function: ca.Function, components: int, frames: np.ndarray,
+                 steps: np.ndarray, events: np.ndarray) -> None:
+        self.function = function
+        """The (compiled) `casadi.Function`."""
+        self._t0 = np.zeros(1)
+        self._locations = np.zeros(components)
+        self._registers = np.zeros(components)
+        self._loaded: MissionState | None = None
+        self._summary = np.zeros(2)
+        inputs = (frames, steps, events, self._t0, self._locations, self._registers)
+        self._buffer, self._evaluate = bind_buffers(function, inputs, (self._summary,))
+
+    @classmethod
+    def build(cls, mission: Mission, horizon: int, frames_per_step: int, frame_dt: float,
+              frames: np.ndarray, steps: np.ndarray, events: np.ndarray,
+              jit: bool = True) -> MissionKernel | None:
+        """The kernel of `mission` reading `frames` (H·F, 5), `steps` (H, 5) and
+        `events` (H, regions) — the prediction kernel's outputs, bound by memory —
+        or None when the mission has more than `MAX_COMPILED_CHECKPOINTS` checkpoints."""
+        if len(mission.checkpoints) > MAX_COMPILED_CHECKPOINTS:
+            return None
+        regions = events.shape[1]
+        function = compiled(
+            ("mission_sm", mission, horizon, frames_per_step, frame_dt, regions),
+            lambda: _build(mission, horizon, frames_per_step, frame_dt, regions),
+            jit,
+        )
+        components = function.size1_in(4)
+        return cls(function, components, frames, steps, events)
+
+    def evaluate(self, state: MissionState, t0: float) -> tuple[int, bool]:
+        """(first k with (x̂_{t+k}, ẑ_{t+k}) ∉ S_m, or 0; True when a period enters
+        region atoms at two frames and the Python path must decide)."""
+        if state is not self._loaded:
+            self._locations[:] = state.locations
+            self._registers[:] = state.registers
+            self._loaded = state
+        self._t0[0] = t0
+        self._evaluate()
+        first_k, needs_python = self._summary.tolist()
+        return int(first_k), needs_python != 0.0
