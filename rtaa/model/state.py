@@ -9,14 +9,18 @@ positions in m, speeds in m/s, headings in rad, time in s, fuel in L.
 from __future__ import annotations
 
 from collections.abc import Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["MonitorInput", "OtherVehicles"]
 
 
-def _frozen(values: np.ndarray, dtype: type) -> np.ndarray:
+_TABLE_ROWS = ("x", "y", "vx", "speed", "heading")
+
+
+def _frozen(values: npt.ArrayLike, dtype: type) -> np.ndarray:
     array: np.ndarray = np.array(values, dtype=dtype)
     array.setflags(write=False)
     return array
@@ -24,7 +28,12 @@ def _frozen(values: np.ndarray, dtype: type) -> np.ndarray:
 
 @dataclass(frozen=True)
 class OtherVehicles:
-    """The other vehicles, one array entry per vehicle (arrays are read-only)."""
+    """The other vehicles, one array entry per vehicle (arrays are read-only).
+
+    The five numbers of each vehicle are also kept as one contiguous table,
+    `table`, whose rows the named arrays are: a monitor copies all of them with
+    one block copy.
+    """
 
     x: np.ndarray
     """Longitudinal position of the centre, m."""
@@ -38,19 +47,30 @@ class OtherVehicles:
     """rad, 0 along +x."""
     lane: np.ndarray
     """Lane index (int)."""
+    table: np.ndarray | None = field(init=False, repr=False, compare=False)
+    """(5, n) read-only float table with rows x, y, vx, speed, heading (the named
+    arrays are views of it); None when those arrays are not all of one length n."""
+
+    def __post_init__(self) -> None:
+        rows = [getattr(self, name) for name in _TABLE_ROWS]
+        one_length = len({np.shape(row) for row in rows}) == 1 and np.ndim(rows[0]) == 1
+        table = _frozen(rows, float) if one_length else None
+        # The named arrays become the table's rows (views), or stay apart without one.
+        for name, row in zip(_TABLE_ROWS, rows if table is None else table, strict=True):
+            object.__setattr__(self, name, _frozen(row, float) if table is None else row)
+        object.__setattr__(self, "lane", _frozen(self.lane, int))
+        object.__setattr__(self, "table", table)
+
+    def __reduce__(self) -> tuple[type[OtherVehicles], tuple[np.ndarray, ...]]:
+        # Rebuilt through the constructor, so that a copy's arrays are again rows of its table.
+        return OtherVehicles, (self.x, self.y, self.vx, self.speed, self.heading, self.lane)
 
     @classmethod
     def from_rows(cls, rows: list[tuple[float, float, float, float, float, int]]) -> OtherVehicles:
         """Build from (x, y, vx, speed, heading, lane) rows."""
         table = np.array(rows, dtype=float).reshape(-1, 6)
-        return cls(
-            x=_frozen(table[:, 0], float),
-            y=_frozen(table[:, 1], float),
-            vx=_frozen(table[:, 2], float),
-            speed=_frozen(table[:, 3], float),
-            heading=_frozen(table[:, 4], float),
-            lane=_frozen(table[:, 5], int),
-        )
+        x, y, vx, speed, heading, lane = table.T
+        return cls(x=x, y=y, vx=vx, speed=speed, heading=heading, lane=lane)
 
     def __len__(self) -> int:
         return int(self.x.shape[0])

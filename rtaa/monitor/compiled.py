@@ -25,9 +25,20 @@ from rtaa.spec.mission import Mission
 
 __all__ = ["compiled", "model_config", "shared_model"]
 
-# Optimisation level of the generated C: -O2 evaluates the kernel 15 % faster
-# than -O1 (bench/monitor_cost.py) and builds in about 4 s, once per cache.
-_COMPILER_FLAGS = ["-O2"]
+# Options of the generated C. -O2 evaluates the kernel 15 % faster than -O1
+# (bench/monitor_cost.py). CasADi's helpers (casadi_sq, casadi_fmax, ...) are
+# global functions of the shared library, so under -fPIC every use is a call
+# through the PLT; -fno-semantic-interposition lets the compiler inline them.
+# Never -ffast-math: a NaN must propagate (a NaN gap counts as a violation).
+_COMPILER_FLAGS = ["-O3", "-fno-semantic-interposition"]
+
+# casadi_fmax / casadi_fmin call libm's fmax / fmin, which a compiler inlines only
+# under -ffinite-math-only. These are the same functions, inline: the other operand
+# when one is NaN (and x86-64 glibc's choice between two zeros of either sign).
+_INLINE_MIN_MAX = (
+    ("return fmax(x, y);", "return (x > y || y != y) ? x : y;"),
+    ("return fmin(x, y);", "return (x < y || y != y) ? x : y;"),
+)
 
 
 def model_config(mission: Mission) -> ModelConfig:
@@ -69,6 +80,18 @@ def _cache_directory() -> Path | None:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "rtaa"
 
 
+def _generate(function: ca.Function, directory: str) -> Path:
+    """`function` as one C file in `directory`, with min and max inline."""
+    generator = ca.CodeGenerator(f"{function.name()}.c")
+    generator.add(function)
+    source = Path(generator.generate(directory + os.sep))
+    text = source.read_text()
+    for call, inline in _INLINE_MIN_MAX:
+        text = text.replace(call, inline)
+    source.write_text(text)
+    return source
+
+
 def _compile(function: ca.Function) -> ca.Function:
     """`function` as generated C built by the system compiler, then loaded.
 
@@ -79,9 +102,7 @@ def _compile(function: ca.Function) -> ca.Function:
     """
     name = function.name()
     with tempfile.TemporaryDirectory(prefix="rtaa_monitor_") as directory:
-        generator = ca.CodeGenerator(f"{name}.c")
-        generator.add(function)
-        source = Path(generator.generate(directory + os.sep))
+        source = _generate(function, directory)
         cache = _cache_directory()
         if cache is not None:
             digest = hashlib.sha256(source.read_bytes() + " ".join(_COMPILER_FLAGS).encode())

@@ -55,7 +55,7 @@ __all__ = [
     "AdmissibilityKernel",
 ]
 
-SLOT_BLOCK = 8
+SLOT_BLOCK = 4
 """Vehicle slots come in blocks of this many (fewer compiled variants)."""
 
 # Columns of `AdmissibilityKernel.steps`, one row per successor k = 1..H.
@@ -72,11 +72,7 @@ _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y
 _AT, _OVERLAPS = 0.0, 1.0
 
 
-def _interval_distance(point: ca.SX, low: ca.SX, high: ca.SX) -> ca.SX:
-    return ca.fmax(ca.fmax(low - point, point - high), 0)
-
-
-def _lane_of(y: ca.SX, lane_width: ca.SX, lanes: ca.SX) -> ca.SX:
+def _lane_of(y: ca.SX, lane_width: ca.SX | float, lanes: ca.SX | float) -> ca.SX:
     # rtaa.model.platform.lane_index: nearest centre, a tie to the lower index.
     return ca.fmin(ca.fmax(ca.ceil(y / lane_width - 0.5), 0), lanes - 1)
 
@@ -93,62 +89,88 @@ def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
     return ca.fmin(ca.fmax(lane, low), high)
 
 
+# Columns of the per-vehicle table `_traffic` makes once per evaluation.
+_X, _Y, _V, _CAP, _T_STOP, _T_CAP = range(6)
+
+
+def _traffic(slots: int) -> ca.Function:
+    """What the reachable sets need of each vehicle and no successor changes:
+    (others[slots×5], params) → table[slots×6] = x, y, v, v_cap, time to a standstill
+    under full braking, time to v_cap under full acceleration."""
+    others = ca.SX.sym("others", slots, 5)
+    params = ca.SX.sym("params", _SCALARS)
+    # As rtaa.monitor.reachable: speeds below 0 are 0, and a bound of 0 (constant
+    # velocity) divides by a tiny one.
+    v = ca.fmax(others[:, 2], 0)
+    cap = ca.fmax(v, params[_LIMIT])
+    stop = v / ca.fmax(params[_BRAKE], 1e-12)
+    capped = (cap - v) / ca.fmax(params[_ACCEL], 1e-12)
+    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped)
+    return ca.Function("traffic", [others, params], [ca.cse(table)])
+
+
+def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
+    """For each entry, the minimum of all the other entries (inf when there is none):
+    a running minimum from each end, 3 fmin per entry."""
+    before, after = [ca.SX(math.inf)], [ca.SX(math.inf)]
+    for value in values[:-1]:
+        before.append(ca.fmin(before[-1], value))
+    for value in values[:0:-1]:
+        after.append(ca.fmin(after[-1], value))
+    return [ca.fmin(b, a) for b, a in zip(before, reversed(after), strict=True)]
+
+
 def _platform_step(slots: int) -> ca.Function:
-    """S_p at one successor: (successor[5], tau, target lane, others[slots×5], params)
-    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin)]."""
+    """S_p at one successor: (successor[5], tau, target lane, traffic[slots×6], params)
+    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin)].
+
+    The quantities of rtaa.monitor.reachable and rtaa.monitor.admissible, in fewer
+    operations (an SX ``if_else`` evaluates both branches and four more): full
+    braking / acceleration lasts min(tau, time to a standstill / to v_cap), a band
+    test compares a vehicle's distance to the nearer band centre, and "not on a
+    collision course" is a positive time over +0. The same values in exact
+    arithmetic for a length, width and lateral reach ≥ 0; the ulps may differ.
+    """
     successor = ca.SX.sym("successor", 5)
     tau = ca.SX.sym("tau")
     target = ca.SX.sym("target")
-    others = ca.SX.sym("others", slots, 5)
+    traffic = ca.SX.sym("traffic", slots, 6)
     params = ca.SX.sym("params", _SCALARS)
     p = [params[i] for i in range(_SCALARS)]
     length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
-    brake, accel = p[_BRAKE], p[_ACCEL]
-    # As rtaa.monitor.reachable: a bound of 0 (constant velocity) divides by a tiny
-    # one. The branch tests multiply instead of dividing (tau·b < v ⇔ tau < v/b).
-    safe_brake, safe_accel = ca.fmax(brake, 1e-12), ca.fmax(accel, 1e-12)
+    ox, oy, v, cap = traffic[:, _X], traffic[:, _Y], traffic[:, _V], traffic[:, _CAP]
     ex, ey, ev = successor[0], successor[1], successor[3]
 
-    # The reachable sets (rtaa.monitor.reachable), one entry per vehicle.
-    ox, oy = others[:, 0], others[:, 1]
-    v = ca.fmax(others[:, 2], 0)
-    cap = ca.fmax(v, p[_LIMIT])
-    x_low = ox + ca.if_else(
-        tau * safe_brake < v, v * tau - 0.5 * brake * tau**2, v**2 / (2 * safe_brake)
-    )
-    x_high = ox + ca.if_else(
-        tau * safe_accel < cap - v,
-        v * tau + 0.5 * accel * tau**2,
-        cap * tau - (cap - v) ** 2 / (2 * safe_accel),
-    )
+    # The reachable sets: x ∈ [x_low, x_high], y ∈ oy ± reach, speed ≥ speed_low.
+    braking = ca.fmin(tau, traffic[:, _T_STOP])
+    x_low = ox + (v * braking - 0.5 * p[_BRAKE] * braking**2)
+    accelerating = ca.fmin(tau, traffic[:, _T_CAP])
+    x_high = ox + (v * accelerating + 0.5 * p[_ACCEL] * accelerating**2
+                   + cap * (tau - accelerating))
     reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tau
-    y_low, y_high = oy - reach, oy + reach
-    speed_low = ca.fmax(v - brake * tau, 0)
+    speed_low = ca.fmax(v - p[_BRAKE] * tau, 0)
 
-    # The worst cases (rtaa.monitor.admissible).
-    dx = ca.fmax(_interval_distance(ex, x_low, x_high) - length, 0)
-    dy = ca.fmax(_interval_distance(ey, y_low, y_high) - width, 0)
+    # The worst cases. ahead > 0: surely ahead of the ego; behind ≥ 0: surely not ahead.
+    ahead, behind = x_low - ex, ex - x_high
+    dx = ca.fmax(ca.fmax(ahead, behind) - length, 0)
+    dy = ca.fmax(ca.fabs(oy - ey) - (reach + width), 0)
     gap = ca.sqrt(ca.mmin(dx**2 + dy**2))
     lane = _lane_of(ey, lane_w, lanes)
-    band_reach = lane_w / 2 + width / 2
-    # Bands of the ego's lane and of the target lane (the same band when not changing).
-    counts, inside = ca.SX.zeros(slots), ca.SX.zeros(slots)
-    for centre in (lane * lane_w, target * lane_w):
-        counts = ca.logic_or(counts, _interval_distance(centre, y_low, y_high) < band_reach)
-        inside = ca.logic_or(
-            inside, ca.logic_and(y_low > centre - band_reach, y_high < centre + band_reach)
-        )
-    sure_x = ca.if_else(ca.logic_and(inside, x_low > ex), x_high, math.inf)
-    first = ca.mmin(sure_x)
-    second = ca.mmin(ca.if_else(sure_x > first, sure_x, math.inf))
-    second = ca.if_else(ca.sum1(sure_x == first) >= 2, first, second)
-    nearest_other = ca.if_else(sure_x == first, second, first)
-    x_near = ca.fmax(x_low, ex)
-    can = ca.logic_and(ca.logic_and(counts, x_high > ex), x_near <= nearest_other)
+    # The bands of the ego's lane and of the target lane (the same band when not changing):
+    # a box meets one when its centre is nearer than band + reach, lies inside one when
+    # nearer than band − reach.
+    band = lane_w / 2 + width / 2
+    centre = ca.fmin(ca.fabs(oy - lane * lane_w), ca.fabs(oy - target * lane_w))
+    counts = centre < band + reach
+    unsure = ca.logic_or(centre >= band - reach, ahead <= 0)
+    sure_x = x_high + ca.if_else(unsure, math.inf, 0)
+    nearest_other = ca.vertcat(*_others_minimum(ca.vertsplit(sure_x)))
     closing = ev - speed_low
-    times = ca.if_else(
-        ca.logic_and(can, closing > 0), ca.fmax(x_near - ex - length, 0) / closing, math.inf
-    )
+    can = ca.logic_and(ca.logic_and(counts, behind < 0), ca.fmax(x_low, ex) <= nearest_other)
+    course = ca.logic_and(can, closing > 0)
+    # (max(x_low, ex) − ex − length)⁺ = (ahead − length)⁺ over the closing speed on a
+    # collision course; otherwise 1 / +0 = inf.
+    times = ca.fmax(ahead - length, ca.logic_not(course)) / ca.if_else(course, closing, 0)
     ttc = ca.mmin(times)
     edge = lane_w / 2 - width / 2
     margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
@@ -159,7 +181,7 @@ def _platform_step(slots: int) -> ca.Function:
                    ca.if_else(ca.logic_not(margin >= p[_MARGIN]), 3, 0)),
     )
     return ca.Function(
-        "platform_step", [successor, tau, target, others, params],
+        "platform_step", [successor, tau, target, traffic, params],
         [ca.cse(ca.vertcat(gap, ttc, margin, lane, code))],
     )
 
@@ -220,10 +242,11 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     instants = frames[:, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
 
     # 2. S_p at every successor (TTC also counts the band of the lane driven to);
-    # others and params are shared by the H calls.
+    # the vehicles' table and params are shared by the H calls.
+    traffic = _traffic(slots)(others, scalars)
     platform = _platform_step(slots).map("platform", "serial", horizon, [3, 4], [])
     tau = ca.DM(dt * frames_per_step * np.arange(1, horizon + 1)).T
-    values = platform(instants, tau, ca.horzcat(*held_lanes), others, scalars)
+    values = platform(instants, tau, ca.horzcat(*held_lanes), traffic, scalars)
     code = values[4, :]
     first_k, first_code = ca.MX(0), ca.MX(0)
     for k in range(horizon, 0, -1):
@@ -341,17 +364,14 @@ class AdmissibilityKernel:
         ego = self._ego
         ego[0], ego[1], ego[2], ego[3], ego[4] = inp.x, inp.y, inp.heading, inp.speed, inp.fuel
         self._command[0], self._command[1] = target_lane, target_speed
-        o, others = inp.others, self._others
-        n = len(o)
-        if not (o.y.shape[0] == o.vx.shape[0] == o.speed.shape[0] == o.heading.shape[0] == n):
+        table = inp.others.table
+        if table is None:
             raise ValueError("the other vehicles' arrays differ in length")
+        n = table.shape[1]
         if n > self.slots:
             raise ValueError(f"{n} other vehicles, but the kernel has {self.slots} slots")
-        others[0, :n] = o.x
-        others[1, :n] = o.y
-        others[2, :n] = o.vx
-        others[3, :n] = o.speed
-        others[4, :n] = o.heading
+        others = self._others
+        others[:, :n] = table  # the kernel's rows are the table's: x, y, vx, speed, heading
         if n < self._loaded:
             others[:, n : self._loaded] = 0.0
             others[0, n : self._loaded] = _PARKED
