@@ -14,8 +14,6 @@ change after construction. For the hot path see `rtaa.model.predictor`.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -32,6 +30,7 @@ from rtaa.model.bicycle import (
     bicycle_step_at_slip,
     limit_acceleration,
 )
+from rtaa.model.codegen import compile_function
 from rtaa.model.command import LANE_STEP
 from rtaa.model.fuel import FuelModel
 from rtaa.model.tracking import TrackingGains, tracking_controls
@@ -40,12 +39,6 @@ __all__ = ["COMMAND_SIZE", "ModelConfig", "VehicleModel", "frames_per_period"]
 
 COMMAND_SIZE = 2
 """A command vector is (target_lane, target_speed)."""
-
-# Compiling with the system C compiler (CasADi's "shell" importer) makes the
-# successor prediction about 3x faster than CasADi's SX virtual machine; -O1
-# builds in half the time of -O2/-O3 for the same speed (bench/model_eval.py).
-_COMPILER_FLAGS = ["-O1"]
-
 
 def frames_per_period(simulation_frequency: float, decision_period: float) -> int:
     """Frames per decision period: frequency × period, which must be a whole number ≥ 1.
@@ -204,8 +197,8 @@ class VehicleModel:
 
         successors_H_N:(state[5], commands[2×N]) → (successors[5×(H·N)]): columns
         n·H .. n·H+H-1 are the successors x̂_{t+1..t+H} of candidate n. With
-        `jit`, the function is compiled with the system C compiler (needs `gcc`
-        or `cc` on PATH; takes about a second, once).
+        `jit`, the function is compiled with the system C compiler (``cc`` on
+        PATH; about a second, once: the library is cached, `rtaa.model.codegen`).
         """
         _check_positive("horizon", horizon)
         _check_positive("candidates", candidates)
@@ -230,19 +223,9 @@ class VehicleModel:
             f"successors_{horizon}", [state, command], [ca.horzcat(*columns)],
             ["state", "command"], ["successors"],
         )
-        return _compile(held) if jit else held
-
-
-def _compile(function: ca.Function) -> ca.Function:
-    # Generate C into a private temporary directory (CasADi's own "jit" option
-    # writes into the working directory), compile and load it; the loaded
-    # library no longer needs the source.
-    with tempfile.TemporaryDirectory(prefix="rtaa_model_") as directory:
-        generator = ca.CodeGenerator(f"{function.name()}.c")
-        generator.add(function)
-        source = generator.generate(directory + os.sep)
-        importer = ca.Importer(source, "shell", {"flags": _COMPILER_FLAGS})
-        return ca.external(function.name(), importer)
+        # Compiled with the system C compiler (and cached on disk), the prediction
+        # is about 3x faster than on CasADi's SX virtual machine (bench/model_eval.py).
+        return compile_function(held) if jit else held
 
 
 def _check_positive(name: str, value: int) -> None:

@@ -1,44 +1,23 @@
-"""Building the monitor's CasADi Functions once: shared models, C code, an on-disk cache.
+"""Building the monitor's CasADi Functions once: shared models and compiled kernels.
 
-Compiling a kernel with the system C compiler takes seconds, so each process
-builds it once (an in-memory cache keyed by its structure) and keeps the shared
-library on disk under the hash of its source (`_cache_directory`): the next
-process — a campaign worker, the next test run — loads it at once.
+Each process builds a kernel once (an in-memory cache keyed by its structure);
+compiled to C, the shared library is also kept on disk
+(`rtaa.model.codegen.compile_function`), so the next process loads it at once.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Callable
-from pathlib import Path
 
 import casadi as ca
 
 from rtaa.model.bicycle import BicycleParams
+from rtaa.model.codegen import compile_function
 from rtaa.model.fuel import FuelModel
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.spec.mission import Mission
 
 __all__ = ["compiled", "model_config", "shared_model"]
-
-# Options of the generated C. -O2 evaluates the kernel 15 % faster than -O1
-# (bench/monitor_cost.py). CasADi's helpers (casadi_sq, casadi_fmax, ...) are
-# global functions of the shared library, so under -fPIC every use is a call
-# through the PLT; -fno-semantic-interposition lets the compiler inline them.
-# Never -ffast-math: a NaN must propagate (a NaN gap counts as a violation).
-_COMPILER_FLAGS = ["-O3", "-fno-semantic-interposition"]
-
-# casadi_fmax / casadi_fmin call libm's fmax / fmin, which a compiler inlines only
-# under -ffinite-math-only. These are the same functions, inline: the other operand
-# when one is NaN (and x86-64 glibc's choice between two zeros of either sign).
-_INLINE_MIN_MAX = (
-    ("return fmax(x, y);", "return (x > y || y != y) ? x : y;"),
-    ("return fmin(x, y);", "return (x < y || y != y) ? x : y;"),
-)
 
 
 def model_config(mission: Mission) -> ModelConfig:
@@ -66,68 +45,6 @@ def shared_model(config: ModelConfig) -> VehicleModel:
     return model
 
 
-def _cache_directory() -> Path | None:
-    """Where compiled kernels are kept between processes; None when caching is off.
-
-    ``RTAA_CACHE`` names the directory ("" turns caching off); by default it is
-    ``$XDG_CACHE_HOME/rtaa`` (``~/.cache/rtaa``).
-    """
-    configured = os.environ.get("RTAA_CACHE")
-    if configured == "":
-        return None
-    if configured:
-        return Path(configured)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "rtaa"
-
-
-def _generate(function: ca.Function, directory: str) -> Path:
-    """`function` as one C file in `directory`, with min and max inline."""
-    generator = ca.CodeGenerator(f"{function.name()}.c")
-    generator.add(function)
-    source = Path(generator.generate(directory + os.sep))
-    text = source.read_text()
-    for call, inline in _INLINE_MIN_MAX:
-        text = text.replace(call, inline)
-    source.write_text(text)
-    return source
-
-
-def _compile(function: ca.Function) -> ca.Function:
-    """`function` as generated C built by the system compiler, then loaded.
-
-    Building takes seconds, so the library is kept in the cache directory under
-    the hash of its source: the next process (a campaign worker, the next test
-    run) loads it at once. Without a usable cache it is built in a temporary
-    directory, as rtaa.model does.
-    """
-    name = function.name()
-    with tempfile.TemporaryDirectory(prefix="rtaa_monitor_") as directory:
-        source = _generate(function, directory)
-        cache = _cache_directory()
-        if cache is not None:
-            digest = hashlib.sha256(source.read_bytes() + " ".join(_COMPILER_FLAGS).encode())
-            library = cache / f"{name}-{digest.hexdigest()[:20]}.so"
-            try:
-                if not library.exists():
-                    cache.mkdir(parents=True, exist_ok=True)
-                    partial = Path(directory) / library.name
-                    compiler = os.environ.get("CC", "cc")
-                    subprocess.run(
-                        [compiler, *_COMPILER_FLAGS, "-fPIC", "-shared", str(source),
-                         "-o", str(partial), "-lm"],
-                        check=True, capture_output=True,
-                    )
-                    # Atomic, so that concurrent workers never load a half-written file.
-                    staged = library.with_name(f"{library.name}.{os.getpid()}.tmp")
-                    shutil.move(partial, staged)
-                    os.replace(staged, library)
-                return ca.external(name, str(library))
-            except (OSError, subprocess.CalledProcessError, RuntimeError):
-                pass  # an unwritable cache or a missing compiler: build as below
-        importer = ca.Importer(str(source), "shell", {"flags": _COMPILER_FLAGS})
-        return ca.external(name, importer)
-
-
 _FUNCTIONS: dict[tuple[object, ...], ca.Function] = {}
 
 
@@ -140,6 +57,6 @@ def compiled(
     if function is None:
         function = build()
         if jit:
-            function = _compile(function)
+            function = compile_function(function)
         _FUNCTIONS[(*key, jit)] = function
     return function
