@@ -15,13 +15,17 @@ default rejects nearly every command in traffic, so S_m is rarely reached;
 "nominal" accepts most and so checks S_m along all H successors).
 `--breakdown` also times the kernel's parts. Target (decision proper): median
 ≤ 20 µs and p99 ≤ 50 µs at H = 4 with 20 vehicles.
+
+Those are repeated calls on recorded states. In an episode each decision comes
+after a period of simulation, with the caches cold; `--episodes N` also runs N
+guarded episodes per traffic size (seeds 0..N−1, H = 4) and prints the
+`Decision.elapsed` of every decision taken in them.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import gc
 import os
 import statistics
 import time
@@ -36,6 +40,7 @@ from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.planner import RulePlanner
+from rtaa.sim.runner import RunSettings, run_episode
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import Mission, Traffic
 
@@ -61,11 +66,12 @@ def decision_states(mission: Mission, count: int) -> list[tuple[MonitorInput, Co
 
 
 def timings_us(decide, states, repeat: int) -> tuple[list[float], list[float]]:
-    """(Decision.elapsed, wall time of the call) of each call, µs; GC collected
-    between passes, not disabled."""
+    """(Decision.elapsed, wall time of the call) of each call, µs. The garbage
+    collector runs as it would (not disabled, not forced: a forced full collection
+    walks the whole heap and leaves the next call cold, which the in-episode
+    figures of `--episodes` measure instead)."""
     inner, outer = [], []
     for _ in range(repeat):
-        gc.collect()
         for inp, command in states:
             start = time.perf_counter_ns()
             decision = decide(inp, command)
@@ -80,16 +86,31 @@ def percentile(values: list[float], q: float) -> float:
 
 def breakdown(monitor: SuccessorSafeMonitor, states, repeat: int) -> None:
     """Median µs of the parts of the compiled decision, on the same states."""
-    kernel = monitor.kernel
+    kernel, mission_kernel = monitor.kernel, monitor.mission_kernel
     parts = {
         "load buffers": lambda inp, c: kernel.load(inp, c.target_lane, c.target_speed),
         "evaluate kernel": lambda inp, c: kernel.evaluate(),
         "whole decide": monitor.decide,
     }
+    if mission_kernel is not None:
+        state_of = monitor.admissibility.state_of
+        parts["S_m kernel"] = lambda inp, c: mission_kernel.evaluate(state_of(inp), inp.time)
     for name, call in parts.items():
         times = timings_us(call, states, repeat)[1]
         print(f"    {name:<16} median {statistics.median(times):7.1f} µs")
-    # What is left is Python: S_m along the successors and the Decision.
+    # What is left is Python: the checks around the calls and the Decision. (The
+    # S_m kernel, timed last, reads the buffers the whole decide left.)
+
+
+def in_episodes(mission: Mission, episodes: int, traffic: str) -> list[float]:
+    """Decision.elapsed, µs, of every decision of `episodes` guarded episodes."""
+    elapsed = []
+    for seed in range(episodes):
+        settings = RunSettings(seed=seed, monitor="rtaa", horizon=4, traffic=traffic)
+        for record in run_episode(mission, settings).records:
+            if record.decision is not None:
+                elapsed.append(record.decision.elapsed * 1e6)
+    return elapsed
 
 
 def main() -> None:
@@ -101,6 +122,7 @@ def main() -> None:
     parser.add_argument("--vehicles", type=int, nargs="+", default=[20, 50])
     parser.add_argument("--traffic", default="highway-env")
     parser.add_argument("--breakdown", action="store_true")
+    parser.add_argument("--episodes", type=int, default=0)
     args = parser.parse_args()
     base = load_mission(SPECS / f"{args.spec}.mission")
     print(f"spec {args.spec}, traffic model {args.traffic}, {args.states} decision states "
@@ -128,6 +150,10 @@ def main() -> None:
                   f"{statistics.median(slow) / statistics.median(proper):>5.0f} | {rejected:>6.2f}")
             if args.breakdown:
                 breakdown(compiled, states, args.repeat)
+        if args.episodes:
+            taken = in_episodes(mission, args.episodes, args.traffic)
+            print(f" 4 {vehicles:>4} | in {args.episodes} episodes, {len(taken)} decisions: "
+                  f"median {statistics.median(taken):.1f} µs, p99 {percentile(taken, 99):.1f} µs")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 

@@ -261,58 +261,78 @@ def feasibility_function(mission: Mission) -> ca.Function:
 # --- the Function ---------------------------------------------------------------
 
 
+def _period(mission: Mission, automaton: MissionAutomaton, frames_per_step: int,
+            frame_dt: float, regions: int) -> ca.Function:
+    """S_m over one period k: (locations[n], registers[n], frames[5×F], step[5],
+    events[regions], t0, base, elapsed) → (locations[n], registers[n], outside,
+    needs_python), where `base` = (k − 1)·F and `elapsed` = k·F·Δt."""
+    step, feasible = automaton_function(automaton), feasibility_function(mission)
+    checkpoints = [i for i, a in enumerate(automaton.components) if a.kind == "checkpoint"]
+    road, n, f_count = mission.road, len(automaton.components), frames_per_step
+    locations, registers = ca.SX.sym("locations", n), ca.SX.sym("registers", n)
+    frames, values = ca.SX.sym("frames", 5, f_count), ca.SX.sym("step", 5)
+    events = ca.SX.sym("events", regions)
+    t0, base, elapsed = ca.SX.sym("t0"), ca.SX.sym("base"), ca.SX.sym("elapsed")
+    gap, ttc, lane, earliest = (values[row] for row in (0, 1, 3, 4))
+    # The one frame of the period at which the ego enters a region atom, if any.
+    entering = earliest < f_count - 1
+    needs_python = _any([
+        ca.logic_and(events[r] < f_count - 1, events[r] != earliest) for r in range(regions)
+    ])
+    state = ca.SX.zeros(5)
+    for f in range(f_count - 1):
+        state += ca.if_else(earliest == f, frames[:, f], 0.0)
+    entry = ca.vertcat(
+        t0 + (base + earliest + 1) * frame_dt, state[0],
+        lane_of(state[1], road.lane_width, road.lanes), state[1], state[3], gap, ttc, state[4],
+    )
+    entered_locations, entered_registers = step(locations, registers, entry)
+    after = ca.if_else(entering, entered_locations, locations)
+    held = ca.if_else(entering, entered_registers, registers)
+    # x̂_{t+k} itself.
+    successor = frames[:, f_count - 1]
+    sample = ca.vertcat(
+        t0 + elapsed, successor[0], lane, successor[1], successor[3], gap, ttc, successor[4],
+    )
+    after, held = step(after, held, sample)
+    visited = ca.vertcat(*(after[i] == VISITED for i in checkpoints))
+    outside = ca.logic_or(_rejecting(automaton, after), ca.logic_not(feasible(visited, sample)))
+    results = ca.cse([after, held, outside, needs_python])
+    return ca.Function(
+        "mission_period", [locations, registers, frames, values, events, t0, base, elapsed],
+        results,
+    )
+
+
 def _build(mission: Mission, horizon: int, frames_per_step: int, frame_dt: float,
            regions: int) -> ca.Function:
     """(frames[5×HF], steps[5×H], events[regions×H], t0, locations[n], registers[n])
-    → summary[2] = (first k with (x̂, ẑ) ∉ S_m or 0, 1 when the Python path is needed)."""
+    → summary[2] = (first k with (x̂, ẑ) ∉ S_m or 0, 1 when the Python path is needed).
+
+    One period's Function accumulated over the H periods (`mapaccum`): the
+    generated code loops over it, so its size does not grow with H.
+    """
     automaton = MissionAutomaton.from_mission(mission)
-    step, feasible = automaton_function(automaton), feasibility_function(mission)
-    checkpoints = [i for i, a in enumerate(automaton.components) if a.kind == "checkpoint"]
-    road = mission.road
-    n, f_count = len(automaton.components), frames_per_step
-    frames = ca.SX.sym("frames", 5, horizon * f_count)
-    steps = ca.SX.sym("steps", 5, horizon)
-    events = ca.SX.sym("events", regions, horizon)
-    t0 = ca.SX.sym("t0")
-    locations_in = ca.SX.sym("locations", n)
-    registers_in = ca.SX.sym("registers", n)
-    locations, registers = locations_in, registers_in
-    first_k: Any = ca.SX(0)
-    needs_python: Any = ca.SX(0)
-    for k in range(1, horizon + 1):
-        gap, ttc, lane, earliest = (steps[row, k - 1] for row in (0, 1, 3, 4))
-        # The one frame of period k at which the ego enters a region atom, if any.
-        entering = earliest < f_count - 1
-        others = [ca.logic_and(events[r, k - 1] < f_count - 1, events[r, k - 1] != earliest)
-                  for r in range(regions)]
-        needs_python = ca.logic_or(needs_python, _any(others))
-        base = (k - 1) * f_count
-        state = ca.SX.zeros(5)
-        for f in range(f_count - 1):
-            state += ca.if_else(earliest == f, frames[:, base + f], 0.0)
-        entry = ca.vertcat(
-            t0 + (base + earliest + 1) * frame_dt, state[0],
-            lane_of(state[1], road.lane_width, road.lanes), state[1], state[3], gap, ttc,
-            state[4],
-        )
-        entered_locations, entered_registers = step(locations, registers, entry)
-        locations = ca.if_else(entering, entered_locations, locations)
-        registers = ca.if_else(entering, entered_registers, registers)
-        # x̂_{t+k} itself.
-        successor = frames[:, base + f_count - 1]
-        sample = ca.vertcat(
-            t0 + float(k * f_count * frame_dt), successor[0], lane, successor[1], successor[3],
-            gap, ttc, successor[4],
-        )
-        locations, registers = step(locations, registers, sample)
-        visited = ca.vertcat(*(locations[i] == VISITED for i in checkpoints))
-        outside = ca.logic_or(
-            _rejecting(automaton, locations), ca.logic_not(feasible(visited, sample))
-        )
-        first_k = ca.if_else(ca.logic_and(first_k == 0, outside), k, first_k)
-    summary = ca.cse(ca.vertcat(first_k, needs_python))
+    n = len(automaton.components)
+    period = _period(mission, automaton, frames_per_step, frame_dt, regions)
+    frames = ca.MX.sym("frames", 5, horizon * frames_per_step)
+    steps = ca.MX.sym("steps", 5, horizon)
+    events = ca.MX.sym("events", regions, horizon)
+    t0 = ca.MX.sym("t0")
+    locations, registers = ca.MX.sym("locations", n), ca.MX.sym("registers", n)
+    base = ca.DM([[(k - 1) * frames_per_step for k in range(1, horizon + 1)]])
+    # The successor's time offset as the Python loop computes it: (k·F)·Δt.
+    elapsed = ca.DM([[k * frames_per_step * frame_dt for k in range(1, horizon + 1)]])
+    along = period.mapaccum("mission_periods", horizon, 2)
+    _, _, outside, needs_python = along(
+        locations, registers, frames, steps, events, ca.repmat(t0, 1, horizon), base, elapsed
+    )
+    first_k = ca.MX(0)
+    for k in range(horizon, 0, -1):
+        first_k = ca.if_else(outside[k - 1], k, first_k)
+    summary = ca.vertcat(first_k, ca.mmax(needs_python))
     return ca.Function(
-        "mission_sm", [frames, steps, events, t0, locations_in, registers_in], [summary],
+        "mission_sm", [frames, steps, events, t0, locations, registers], [summary],
         ["frames", "steps", "events", "t0", "locations", "registers"], ["summary"],
     )
 
