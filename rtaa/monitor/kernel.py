@@ -30,13 +30,13 @@ with empty ones.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.command import LANE_STEP
+from rtaa.model.predictor import bind_buffers
 from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import region_atoms
@@ -53,6 +53,7 @@ __all__ = [
     "STEP_ROAD_MARGIN",
     "STEP_TTC",
     "AdmissibilityKernel",
+    "lane_of",
 ]
 
 SLOT_BLOCK = 4
@@ -72,8 +73,9 @@ _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y
 _AT, _OVERLAPS = 0.0, 1.0
 
 
-def _lane_of(y: ca.SX, lane_width: ca.SX | float, lanes: ca.SX | float) -> ca.SX:
-    # rtaa.model.platform.lane_index: nearest centre, a tie to the lower index.
+def lane_of(y: ca.SX, lane_width: ca.SX | float, lanes: ca.SX | float) -> ca.SX:
+    """`rtaa.model.platform.lane_index` on CasADi expressions: the lane whose centre
+    is nearest to y, a tie to the lower index, clipped to the road."""
     return ca.fmin(ca.fmax(ca.ceil(y / lane_width - 0.5), 0), lanes - 1)
 
 
@@ -155,7 +157,7 @@ def _platform_step(slots: int) -> ca.Function:
     dx = ca.fmax(ca.fmax(ahead, behind) - length, 0)
     dy = ca.fmax(ca.fabs(oy - ey) - (reach + width), 0)
     gap = ca.sqrt(ca.mmin(dx**2 + dy**2))
-    lane = _lane_of(ey, lane_w, lanes)
+    lane = lane_of(ey, lane_w, lanes)
     # The bands of the ego's lane and of the target lane (the same band when not changing):
     # a box meets one when its centre is nearer than band + reach, lies inside one when
     # nearer than band − reach.
@@ -194,7 +196,7 @@ def _entries(frames_per_step: int, regions: int) -> ca.Function:
     params = ca.SX.sym("params", _SCALARS + _REGION * regions)
     lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
     states = [previous] + [frames[:, f] for f in range(frames_per_step)]
-    lanes_of = [_lane_of(s[1], lane_w, lanes) for s in states]
+    lanes_of = [lane_of(s[1], lane_w, lanes) for s in states]
     entries = []
     for r in range(regions):
         start, end, low, high, kind, half = (params[_SCALARS + _REGION * r + i] for i in range(6))
@@ -328,11 +330,11 @@ class AdmissibilityKernel:
         self.summary = np.zeros(3)
         """First k with an S_p violation (0: none), its predicate (1 gap, 2 ttc,
         3 road margin), and the checksum (not finite iff an input is not finite)."""
-        self._buffer, self._evaluate = self.function.buffer()
-        for i, array in enumerate((self._ego, self._command, self._others, self._params)):
-            _bind(self._buffer.set_arg, i, array)
-        for i, array in enumerate((self.frames, self.steps, self.events, self.summary)):
-            _bind(self._buffer.set_res, i, array)
+        self._buffer, self._evaluate = bind_buffers(
+            self.function,
+            (self._ego, self._command, self._others, self._params),
+            (self.frames, self.steps, self.events, self.summary),
+        )
 
     def _parameters(self, bounds: TrafficBounds, regions: int) -> npt.NDArray[np.float64]:
         m = self.mission
@@ -380,8 +382,3 @@ class AdmissibilityKernel:
     def evaluate(self) -> None:
         """Run the Function on the loaded buffers."""
         self._evaluate()
-
-
-def _bind(setter: Any, index: int, array: Any) -> None:
-    # As in rtaa.model.predictor: the binding takes the size from the memoryview.
-    setter(index, memoryview(array))

@@ -38,7 +38,7 @@ import numpy as np
 
 from rtaa.model.predictor import bind_buffers
 from rtaa.monitor.compiled import compiled
-from rtaa.monitor.kernel import _lane_of as lane_of
+from rtaa.monitor.kernel import lane_of
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Plan
 from rtaa.spec.formula import AtRegion, Cmp, Conj, Const, Disj, Neg, Overlaps, StateFormula
