@@ -24,12 +24,12 @@ lateral positions the vehicle can have reached instead of counting lane changes.
 
 from __future__ import annotations
 
-import itertools
 import math
-from dataclasses import dataclass
 
 from rtaa.spec.lint import Finding, lint
-from rtaa.spec.mission import Mission, Road
+from rtaa.spec.mission import Mission
+from rtaa.spec.obligations import Obligation, Progress, impossible, span
+from rtaa.spec.visits import MAX_ENUMERATED, MAX_ORDERS, Plan, Stop, VisitPlans, lane_band
 
 __all__ = [
     "MAX_ENUMERATED",
@@ -45,142 +45,7 @@ __all__ = [
     "lower_bound",
 ]
 
-MAX_ENUMERATED = 6
-"""Most remaining checkpoints whose visiting orders are all tried (6! = 720)."""
-
-MAX_ORDERS = 120
-"""Most visiting orders kept per evaluation; beyond, unordered checkpoints are
-bounded one by one (looser, still sound) to keep an evaluation cheap."""
-
 _INF = math.inf
-
-
-@dataclass(frozen=True, slots=True)
-class Progress:
-    """Where a vehicle is in its mission: its state and what is left to do."""
-
-    position: float
-    """Longitudinal position of the vehicle's centre, m."""
-    lane: int
-    """Lane index (the lane whose centre is closest)."""
-    speed: float
-    """m/s."""
-    time: float
-    """Mission time elapsed since the start, s."""
-    fuel: float
-    """Fuel used since the start, L."""
-    remaining: tuple[str, ...]
-    """Checkpoints still to visit, in any order."""
-    y: float | None = None
-    """Lateral position of the vehicle's centre, m (lane i is centred at i × lane
-    width); None: anywhere in `lane`, which makes the bound looser, never wrong."""
-
-    @classmethod
-    def at_start(cls, mission: Mission) -> Progress:
-        """The mission's start state: time 0, no fuel used, every checkpoint to visit,
-        on the centre line of the start lane (where the world places the vehicle)."""
-        start = mission.start
-        return cls(
-            position=start.position,
-            lane=start.lane,
-            speed=start.speed,
-            time=0.0,
-            fuel=0.0,
-            remaining=tuple(c.name for c in mission.checkpoints),
-            y=mission.road.lane_center(start.lane),
-        )
-
-
-@dataclass(frozen=True, slots=True)
-class Obligation:
-    """One thing the rest of the mission needs, against what is available.
-
-    `needed` is a lower bound, in absolute terms: the earliest mission time (s)
-    or the least total fuel used (L). An obligation that cannot be met at all
-    (a checkpoint already passed, an order already broken) has ``needed = inf``
-    and says why in `reason`.
-    """
-
-    subject: str
-    """"checkpoint NAME" (its deadline), "budget.time", "budget.fuel", "goal", "order",
-    or "state" (a state that is not finite)."""
-    needed: float
-    available: float
-    unit: str
-    """"s" or "L"."""
-    reason: str = ""
-    """Why the obligation cannot be met at all; "" when `needed` is finite."""
-
-    @property
-    def margin(self) -> float:
-        """available − needed; −inf when the obligation cannot be met at all."""
-        return -_INF if self.needed == _INF else self.available - self.needed
-
-    @property
-    def message(self) -> str:
-        """What a user reads: which obligation, needed against available."""
-        if self.reason:
-            return self.reason
-        if self.unit == "L":
-            return (
-                f"goal needs ≥ {_floor(self.needed, 3):.3f} L of fuel, "
-                f"budget is {self.available:.3f} L"
-            )
-        what = "deadline is" if self.subject.startswith("checkpoint") else "time budget is"
-        name = self.subject if self.subject.startswith("checkpoint") else "goal"
-        return f"{name} needs ≥ {_floor(self.needed, 1):.1f} s, {what} {self.available:g} s"
-
-
-def _floor(value: float, decimals: int) -> float:
-    # A lower bound printed rounded up would claim more than was shown; the tiny
-    # slack keeps 34.2 from printing as 34.1 after binary rounding.
-    scale = 10.0**decimals
-    return math.floor(value * scale + 1e-9) / scale
-
-
-@dataclass(frozen=True, slots=True)
-class Stop:
-    """A remaining checkpoint as the bound needs it."""
-
-    name: str
-    index: int
-    """Its place among the mission's checkpoints (declaration order)."""
-    start: float
-    end: float
-    reach: float
-    """Last position at which a visit still lets the mission succeed, m."""
-    band_low: float
-    band_high: float
-    """Lateral positions counted as its lane, m (outer lanes extend off the road)."""
-    deadline: float
-    """Mission time by which it must be visited, s; inf without a deadline."""
-
-
-@dataclass(frozen=True, slots=True)
-class Plan:
-    """What depends only on which checkpoints remain: the visiting orders to try
-    (`FeasibilityBound.plan`)."""
-
-    stops: tuple[Stop, ...]
-    sequences: tuple[tuple[Stop, ...], ...]
-    loose: tuple[Stop, ...] = ()
-    """Checkpoints bounded one by one (too many orders to try them all)."""
-    failure: Obligation | None = None
-
-
-def _impossible(subject: str, reason: str) -> Obligation:
-    return Obligation(subject, _INF, 0.0, "s", reason)
-
-
-def _band(road: Road, low_lane: int, high_lane: int) -> tuple[float, float]:
-    """Lateral positions whose closest lane lies in [low_lane, high_lane], m.
-
-    Bands are closed (a point halfway between two centres counts for both) and
-    the outer lanes extend off the road: both only make the bound looser."""
-    w = road.lane_width
-    low = -_INF if low_lane <= 0 else (low_lane - 0.5) * w
-    high = _INF if high_lane >= road.lanes - 1 else (high_lane + 0.5) * w
-    return low, high
 
 
 def _gap(low: float, high: float, band_low: float, band_high: float) -> float:
@@ -196,24 +61,6 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def _span(start: float, end: float) -> str:
-    return f"{start:g}–{end:g} m" if end < _INF else f"from {start:g} m"
-
-
-def _respects(seq: tuple[Stop, ...], ordered: tuple[Stop, ...]) -> bool:
-    return tuple(s for s in seq if s in ordered) == ordered
-
-
-def _fits(seq: tuple[Stop, ...]) -> bool:
-    """Whether positions allow this order at all (from any start position)."""
-    furthest = -_INF
-    for stop in seq:
-        furthest = max(furthest, stop.start)
-        if furthest > stop.reach:
-            return False
-    return True
-
-
 class FeasibilityBound:
     """The lower bound of one mission, precomputed so that one evaluation is a
     few dozen float operations per visiting order; build it with `from_mission`."""
@@ -227,45 +74,23 @@ class FeasibilityBound:
         "_lane_bands",
         "_lateral",
         "_limit",
-        "_max_enumerated",
-        "_order",
-        "_plans",
-        "_stops",
+        "_visits",
         "mission",
     )
 
     def __init__(self, mission: Mission, max_enumerated: int = MAX_ENUMERATED) -> None:
         road, goal, vehicle = mission.road, mission.goal, mission.vehicle
         self.mission = mission
-        self._max_enumerated = max_enumerated
         self._limit = road.speed_limit
         # Seconds per metre of lateral travel: a lane width takes ≥ lane_change_time.
         self._lateral = max(vehicle.lane_change_time, 0.0) / road.lane_width
-        self._lane_bands = {i: _band(road, i, i) for i in range(road.lanes)}
+        self._lane_bands = {i: lane_band(road, i, i) for i in range(road.lanes)}
         self._goal = goal
-        self._goal_band = _band(road, *goal.lanes) if goal.lanes else (-_INF, _INF)
-        # Without goal lanes the goal is reached on crossing goal.start, which ends
-        # the mission; with them the vehicle may pass goal.start on another lane,
-        # but past goal.end the goal can never be reached.
-        last = goal.start if goal.lanes is None else goal.end
-        self._stops = {
-            c.name: Stop(
-                c.name,
-                i,
-                c.start,
-                c.end,
-                min(c.end, last),
-                *_band(road, c.lane, c.lane),
-                _INF if c.deadline is None else c.deadline,
-            )
-            for i, c in enumerate(mission.checkpoints)
-        }
-        self._order = mission.order
+        self._goal_band = lane_band(road, *goal.lanes) if goal.lanes else (-_INF, _INF)
+        self._visits = VisitPlans(mission, max_enumerated)
         self._budget_time = _INF if mission.budget.time is None else mission.budget.time
         self._budget_fuel = _INF if mission.budget.fuel is None else mission.budget.fuel
         self._fuel = (vehicle.fuel_idle, vehicle.fuel_per_metre, vehicle.fuel_drag)
-        self._plans: dict[tuple[str, ...], Plan] = {}
-
     @classmethod
     def from_mission(
         cls, mission: Mission, max_enumerated: int = MAX_ENUMERATED
@@ -302,76 +127,10 @@ class FeasibilityBound:
         """(idle L/s, per metre L/m, drag L·s²/m³) of the fuel lower bound."""
         return self._fuel
 
-    # --- visiting orders: they depend only on `remaining`, so they are cached --
-
     def plan(self, remaining: tuple[str, ...]) -> Plan:
-        """The visiting orders tried when `remaining` checkpoints are left (cached).
-
-        Raises ValueError when `remaining` names a checkpoint the mission lacks.
-        """
-        plan = self._plans.get(remaining)
-        if plan is None:
-            plan = self._plans[remaining] = self._make_plan(remaining)
-        return plan
-
-    def _make_plan(self, remaining: tuple[str, ...]) -> Plan:
-        unknown = sorted(set(remaining) - self._stops.keys())
-        if unknown:
-            raise ValueError(f"progress names unknown checkpoints {unknown}")
-        left = set(remaining)
-        stops = tuple(s for s in self._stops.values() if s.name in left)
-        failure = self._static_failure(stops)
-        if failure is not None:
-            return Plan(stops, (), failure=failure)
-        ordered = tuple(self._stops[n] for n in self._order if n in left)
-        unordered = tuple(s for s in stops if s not in ordered)
-        sequences: tuple[tuple[Stop, ...], ...] = ()
-        if len(stops) <= self._max_enumerated:
-            sequences = tuple(
-                seq
-                for seq in itertools.permutations(stops)
-                if _respects(seq, ordered) and _fits(seq)
-            )
-            if not sequences:
-                names = ", ".join(s.name for s in stops)
-                why = f"no order of visiting checkpoints {names} fits their ranges"
-                return Plan(stops, (), failure=_impossible("order", why))
-        if not sequences or len(sequences) > MAX_ORDERS:
-            return Plan(stops, (ordered,), loose=unordered)
-        return Plan(stops, sequences)
-
-    def _static_failure(self, stops: tuple[Stop, ...]) -> Obligation | None:
-        """An obligation broken whatever the vehicle's state, or None."""
-        left = {s.name for s in stops}
-        pending = [n for n in self._order if n in left]
-        visited = [n for n in self._order if n not in left]
-        # The remaining ordered checkpoints must be a suffix of the order.
-        if pending and visited and self._order.index(visited[-1]) > self._order.index(pending[0]):
-            return _impossible("order", f"checkpoint {visited[-1]} was visited before "
-                               f"{pending[0]}, which the order puts first")
-        goal = self._goal
-        for stop in stops:
-            if stop.start > stop.reach:
-                why = (f"the goal's start ({goal.start:g} m): the mission ends when the goal "
-                       "is reached" if goal.lanes is None else f"the goal's end "
-                       f"({goal.end:g} m): past it the goal can no longer be reached")
-                return _impossible(f"checkpoint {stop.name}", f"checkpoint {stop.name} "
-                                   f"({_span(stop.start, stop.end)}) lies beyond {why}")
-        # Position never decreases, so an ordered checkpoint is visited at or past
-        # the start of every checkpoint the order puts before it.
-        furthest: Stop | None = None
-        for name in pending:
-            stop = self._stops[name]
-            if furthest is not None and stop.reach < furthest.start:
-                return _impossible("order", f"checkpoint {stop.name} "
-                                   f"({_span(stop.start, stop.end)}) lies behind checkpoint "
-                                   f"{furthest.name} (from {furthest.start:g} m), which the "
-                                   "order visits first")
-            if furthest is None or stop.start > furthest.start:
-                furthest = stop
-        if goal.start > goal.end:
-            return _impossible("goal", f"goal range {goal.start:g}–{goal.end:g} m is empty")
-        return None
+        """The visiting orders tried when `remaining` checkpoints are left (cached;
+        `rtaa.spec.visits`). Raises ValueError for a checkpoint the mission lacks."""
+        return self._visits.plan(remaining)
 
     # --- the bound ------------------------------------------------------------
 
@@ -392,7 +151,7 @@ class FeasibilityBound:
         x, t0 = p.position, p.time
         # Fail safe: a state that is not a number is never judged feasible.
         if not _finite(x, t0, p.speed, p.fuel, 0.0 if p.y is None else p.y):
-            return _impossible("state", f"the state is not finite: {p}")
+            return impossible("state", f"the state is not finite: {p}")
         inv_v = 1.0 / max(self._limit, p.speed)
         k = self._lateral
         low0, high0 = self._lane_bands.get(p.lane, (-_INF, _INF)) if p.y is None else (p.y, p.y)
@@ -403,9 +162,9 @@ class FeasibilityBound:
                 return self._passed(stop, x)
             far = max(far, stop.start)
         if far > goal.end:
-            return _impossible("goal", f"goal ({_span(goal.start, goal.end)}) is already "
+            return impossible("goal", f"goal ({span(goal.start, goal.end)}) is already "
                                f"passed at {x:.1f} m")
-        earliest = [_INF] * len(self._stops)
+        earliest = [_INF] * len(self._visits.stops)
         best_goal = _INF
         g_low, g_high = self._goal_band
         for seq in plan.sequences:
@@ -442,7 +201,7 @@ class FeasibilityBound:
             best_goal = max(best_goal, t)
         if best_goal == _INF:
             names = ", ".join(s.name for s in plan.stops)
-            return _impossible("order", f"no order of visiting checkpoints {names} fits "
+            return impossible("order", f"no order of visiting checkpoints {names} fits "
                                f"their ranges from {x:.1f} m")
         return earliest, best_goal, far - x
 
@@ -451,8 +210,8 @@ class FeasibilityBound:
             why = f"is already passed at {x:.1f} m without a visit"
         else:
             why = f"can no longer be visited before the goal: the vehicle is at {x:.1f} m"
-        return _impossible(f"checkpoint {stop.name}",
-                           f"checkpoint {stop.name} ({_span(stop.start, stop.end)}) {why}")
+        return impossible(f"checkpoint {stop.name}",
+                           f"checkpoint {stop.name} ({span(stop.start, stop.end)}) {why}")
 
     def _least_fuel(self, distance: float, least_time: float, time_left: float) -> float:
         """Least fuel, L, to drive `distance` m in a time T ∈ [least_time, time_left].
