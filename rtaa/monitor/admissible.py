@@ -202,6 +202,7 @@ class MissionAdmissibility:
         """The feasibility lower bound, precomputed."""
         self._names = tuple(c.name for c in mission.checkpoints)
         self._last: tuple[MissionState, tuple[str, ...], bool] | None = None
+        self._valid: MissionState | None = None
 
     def remaining(self, state: MissionState) -> tuple[str, ...]:
         """Checkpoints not yet visited at `state`, in declaration order."""
@@ -277,14 +278,29 @@ class MissionAdmissibility:
 
     def state_of(self, inp: MonitorInput) -> MissionState | None:
         """z_t of `inp`: its automaton state, or one restored from `visited` (None
-        when neither is possible: a foreign state, or rules with no state given)."""
+        when neither is possible: a foreign or malformed state — a location that is
+        not its component's, a register that is not finite — or rules with no
+        state given)."""
         state = inp.mission_state
         if state is None:
             return self.restored(inp.visited, inp.goal_reached)
+        if state is self._valid:  # frozen: checked once, by identity
+            return state
         if not isinstance(state, MissionState):
             return None
-        if len(state.locations) != len(self.automaton.components):
+        components = self.automaton.components
+        if not (len(state.locations) == len(state.registers) == len(components)):
             return None
+        # Every location one of its component's, every register a finite time.
+        for location, register, component in zip(
+            state.locations, state.registers, components, strict=True
+        ):
+            # type() rather than isinstance: a bool is not a location.
+            if not (type(location) is int and 0 <= location < len(component.locations)):
+                return None
+            if not math.isfinite(register):
+                return None
+        self._valid = state
         return state
 
 

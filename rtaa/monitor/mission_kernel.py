@@ -11,8 +11,13 @@ lower bound of `rtaa.spec.feasibility` fits. It returns the first k at which
 (x̂, ẑ) ∉ S_m, or 0.
 
 Everything is translated term by term from the Python definitions, which stay
-the reference (the tests hold the two equal on generated missions and
-states):
+the reference, with the same floating-point operations in the same order (the
+Python bound divides by v_max and multiplies out powers because CasADi
+rewrites x·(1/v) as x/v and d³ as d·d²). The tests hold the two equal on
+generated missions and states, at exact ties of the bound and one ulp either
+side, and at every decision of faulted drives. z_t itself is checked by
+`MissionAdmissibility.state_of` before either runs (locations its components
+have, finite registers). The translation:
 
 - state formulas and clock guards of `rtaa.spec.predicates` become SX
   comparisons and logic (`_formula`), each component's locations a chain of
@@ -178,7 +183,8 @@ def _least_fuel(bound: FeasibilityBound, distance: Any, least_time: Any, time_le
     spent = ca.if_else(
         duration == _INF,
         per_metre * distance,
-        idle * duration + per_metre * distance + drag * distance**3 / duration**2,
+        idle * duration + per_metre * distance
+        + drag * (distance * distance * distance) / (duration * duration),
     )
     return ca.if_else(distance <= 0.0, idle * low, spent)
 
@@ -192,7 +198,7 @@ def _plan_feasible(bound: FeasibilityBound, plan: Plan, s: _Sample) -> Any:
     goal = bound.mission.goal
     x, t0, y = s["position"], s["time"], s["y"]
     finite = _all([ca.fabs(s[v]) < _INF for v in ("position", "time", "speed", "fuel", "y")])
-    inv_v = 1.0 / ca.fmax(bound.speed_limit, s["speed"])
+    v_max = ca.fmax(bound.speed_limit, s["speed"])
     k = bound.lateral
     far = ca.fmax(x, goal.start)
     reachable = [x <= stop.reach for stop in plan.stops]
@@ -208,7 +214,7 @@ def _plan_feasible(bound: FeasibilityBound, plan: Plan, s: _Sample) -> Any:
         for stop in seq:
             pos = ca.fmax(pos, stop.start)
             gap = _interval_gap(low, high, stop.band_low, stop.band_high)
-            t = ca.fmax(t0 + (pos - x) * inv_v, now + gap * k)
+            t = ca.fmax(t0 + (pos - x) / v_max, now + gap * k)
             if k == 0.0:
                 low, high = ca.SX(stop.band_low), ca.SX(stop.band_high)
             else:
@@ -219,7 +225,7 @@ def _plan_feasible(bound: FeasibilityBound, plan: Plan, s: _Sample) -> Any:
                 low, high = ca.if_else(crossed, edge, low2), ca.if_else(crossed, edge, high2)
             now = t
             earliest[stop.index] = ca.fmin(earliest.get(stop.index, _INF), t)
-        t_goal = ca.fmax(t0 + (far - x) * inv_v, now + _interval_gap(low, high, g_low, g_high) * k)
+        t_goal = ca.fmax(t0 + (far - x) / v_max, now + _interval_gap(low, high, g_low, g_high) * k)
         best_goal = ca.fmin(best_goal, t_goal)
     budget_time, budget_fuel = bound.budget
     fits = [finite, far <= goal.end, best_goal < _INF, *reachable]
@@ -228,6 +234,8 @@ def _plan_feasible(bound: FeasibilityBound, plan: Plan, s: _Sample) -> Any:
     if budget_fuel < _INF:
         fuel = s["fuel"] + _least_fuel(bound, far - x, best_goal - t0, budget_time - t0)
         fits.append(fuel <= budget_fuel)
+    else:  # Python compares a fuel of 0 with it: false for a NaN budget
+        fits.append(ca.SX(1 if budget_fuel >= 0.0 else 0))
     return _all(fits)
 
 

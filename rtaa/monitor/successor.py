@@ -25,7 +25,8 @@ checks S_p only; ``"current-state"`` checks only (x_t, z_t) against S_m, with
 no prediction.
 
 Fail-safe: a NaN or inf anywhere in the input or the command, a mission state
-that is missing (with rules) or foreign, or any exception inside the monitor
+that is missing (with rules), foreign or malformed (a location its component
+lacks, a register that is not finite), or any exception inside the monitor
 rejects with a Violation in region "input"; it never accepts.
 """
 

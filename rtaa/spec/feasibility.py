@@ -6,8 +6,8 @@ the lane changes they need) and reach the goal fits in the deadlines and the
 budget. This module computes that bound for a mission and a `Progress`: once,
 from the start state, for `rtaa check` (`analyse`), and at run time on every
 predicted successor (`FeasibilityBound`, precomputed once per mission; the
-successor-safe monitor evaluates a compiled twin of it, term by term the same,
-`rtaa.monitor.mission_kernel`).
+successor-safe monitor evaluates a compiled twin of it with the same
+floating-point operations, `rtaa.monitor.mission_kernel`).
 
 The bound is sound for every vehicle that obeys two physical limits, and never
 over-estimates for one (docs/physics.md gives the argument term by term):
@@ -152,7 +152,7 @@ class FeasibilityBound:
         # Fail safe: a state that is not a number is never judged feasible.
         if not _finite(x, t0, p.speed, p.fuel, 0.0 if p.y is None else p.y):
             return impossible("state", f"the state is not finite: {p}")
-        inv_v = 1.0 / max(self._limit, p.speed)
+        v_max = max(self._limit, p.speed)
         k = self._lateral
         low0, high0 = self._lane_bands.get(p.lane, (-_INF, _INF)) if p.y is None else (p.y, p.y)
         goal = self._goal
@@ -176,7 +176,7 @@ class FeasibilityBound:
                 if pos > stop.reach:
                     break
                 gap = _gap(low, high, stop.band_low, stop.band_high)
-                t = max(t0 + (pos - x) * inv_v, now + gap * k)
+                t = max(t0 + (pos - x) / v_max, now + gap * k)
                 # Where the vehicle can be at t, inside the checkpoint's lane.
                 if k == 0.0:
                     low, high = stop.band_low, stop.band_high
@@ -189,14 +189,14 @@ class FeasibilityBound:
                 now = t
                 times.append(t)
             else:
-                t_goal = max(t0 + (far - x) * inv_v, now + _gap(low, high, g_low, g_high) * k)
+                t_goal = max(t0 + (far - x) / v_max, now + _gap(low, high, g_low, g_high) * k)
                 best_goal = min(best_goal, t_goal)
                 for stop, t in zip(seq, times, strict=True):
                     if t < earliest[stop.index]:
                         earliest[stop.index] = t
         for stop in plan.loose:
             gap = _gap(low0, high0, stop.band_low, stop.band_high)
-            t = max(t0 + (max(x, stop.start) - x) * inv_v, t0 + gap * k)
+            t = max(t0 + (max(x, stop.start) - x) / v_max, t0 + gap * k)
             earliest[stop.index] = t
             best_goal = max(best_goal, t)
         if best_goal == _INF:
@@ -229,7 +229,9 @@ class FeasibilityBound:
         duration = min(max(best, low), max(time_left, low))
         if duration == _INF:
             return per_metre * distance
-        return idle * duration + per_metre * distance + drag * distance**3 / duration**2
+        # Products, not powers: the compiled twin evaluates exactly these operations.
+        cube, square = distance * distance * distance, duration * duration
+        return idle * duration + per_metre * distance + drag * cube / square
 
     def _needs(self, p: Progress) -> tuple[list[float], float, float] | Obligation:
         """The earliest times per checkpoint index, the earliest goal time and the
