@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import subprocess
 
 import casadi as ca
 import numpy as np
@@ -52,8 +53,38 @@ def test_an_unwritable_cache_falls_back_to_a_private_build(tmp_path, monkeypatch
     _same(compile_function(reference), reference)
 
 
-def test_a_failing_compiler_is_reported(monkeypatch, tmp_path):
-    monkeypatch.setenv("RTAA_CACHE", "")
+def test_a_cached_library_that_does_not_load_is_rebuilt(tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("RTAA_CACHE", str(cache))
+    reference = _function("codegen_corrupt")
+    compile_function(reference)
+    (library,) = cache.glob("codegen_corrupt-*.so")
+    library.write_bytes(b"not a shared library")
+    _same(compile_function(reference), reference)
+    assert library.read_bytes()[:4] == b"\x7fELF"
+
+
+def test_another_compiler_gets_its_own_cached_library(tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("RTAA_CACHE", str(cache))
+    reference = _function("codegen_compilers")
+    compile_function(reference)
+    monkeypatch.setenv("CC", "gcc")
+    compile_function(reference)
+    assert len(list(cache.glob("codegen_compilers-*.so"))) == 2
+
+
+@pytest.mark.parametrize("cached", [False, True], ids=["no cache", "cache"])
+def test_a_missing_compiler_is_reported(monkeypatch, tmp_path, cached):
+    monkeypatch.setenv("RTAA_CACHE", str(tmp_path / "cache") if cached else "")
     monkeypatch.setenv("CC", os.fspath(tmp_path / "no-such-compiler"))
-    with pytest.raises(OSError):
+    with pytest.raises(FileNotFoundError):
         compile_function(_function("codegen_no_compiler"))
+
+
+@pytest.mark.parametrize("cached", [False, True], ids=["no cache", "cache"])
+def test_a_failing_compiler_is_reported(monkeypatch, tmp_path, cached):
+    monkeypatch.setenv("RTAA_CACHE", str(tmp_path / "cache") if cached else "")
+    monkeypatch.setenv("CC", "false")  # exits 1 whatever it is given
+    with pytest.raises(subprocess.CalledProcessError):
+        compile_function(_function("codegen_failing_compiler"))

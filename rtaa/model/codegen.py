@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -65,12 +66,34 @@ def _generate(function: ca.Function, directory: Path) -> Path:
     return source
 
 
+def _compiler() -> str:
+    return os.environ.get("CC", "cc")
+
+
 def _build(source: Path, library: Path, flags: tuple[str, ...]) -> None:
-    compiler = os.environ.get("CC", "cc")
     subprocess.run(
-        [compiler, *flags, "-fPIC", "-shared", str(source), "-o", str(library), "-lm"],
+        [_compiler(), *flags, "-fPIC", "-shared", str(source), "-o", str(library), "-lm"],
         check=True, capture_output=True,
     )
+
+
+def _cached(cache: Path, name: str, source: Path, flags: tuple[str, ...], scratch: Path) -> Path:
+    """The cached library of `source`, built first when missing. Its name hashes
+    everything the machine code depends on: source, flags, compiler, machine, CasADi."""
+    key = [source.read_bytes(), *(f.encode() for f in (
+        " ".join(flags), _compiler(), platform.machine(), ca.CasadiMeta.version(),
+    ))]
+    digest = hashlib.sha256(b"\0".join(key)).hexdigest()[:20]
+    library = cache / f"{name}-{digest}.so"
+    if not library.exists():
+        cache.mkdir(parents=True, exist_ok=True)
+        partial = scratch / library.name
+        _build(source, partial, flags)
+        # Atomic, so that concurrent workers never load a half-written file.
+        staged = library.with_name(f"{library.name}.{os.getpid()}.tmp")
+        shutil.move(partial, staged)
+        os.replace(staged, library)
+    return library
 
 
 def compile_function(
@@ -85,22 +108,20 @@ def compile_function(
     with tempfile.TemporaryDirectory(prefix="rtaa_codegen_") as scratch:
         directory = Path(scratch)
         source = _generate(function, directory)
-        partial = directory / f"{name}.so"
         cache = cache_directory()
         if cache is not None:
-            digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode())
-            library = cache / f"{name}-{digest.hexdigest()[:20]}.so"
+            library: Path | None = None
             try:
-                if not library.exists():
-                    cache.mkdir(parents=True, exist_ok=True)
-                    _build(source, partial, flags)
-                    # Atomic, so that concurrent workers never load a half-written file.
-                    staged = library.with_name(f"{library.name}.{os.getpid()}.tmp")
-                    shutil.move(partial, staged)
-                    os.replace(staged, library)
+                library = _cached(cache, name, source, flags, directory)
                 return ca.external(name, str(library))
             except OSError:
                 pass  # an unwritable cache: build in the scratch directory instead
+            except RuntimeError:
+                # A cached file that does not load (truncated, foreign): replace it.
+                if library is not None:
+                    library.unlink(missing_ok=True)
+                    return ca.external(name, str(_cached(cache, name, source, flags, directory)))
+        partial = directory / f"{name}.so"
         _build(source, partial, flags)
         # Loaded now; the file may go with the scratch directory.
         return ca.external(name, str(partial))
