@@ -95,6 +95,8 @@ def physical_state_is_finite(inp: MonitorInput) -> bool:
     if not all(math.isfinite(value) for value in ego):
         return False
     others = inp.others
+    if others.table is not None:  # the five arrays as one block
+        return bool(np.isfinite(others.table).all())
     arrays = (others.x, others.y, others.vx, others.speed, others.heading)
     return all(bool(np.all(np.isfinite(values))) for values in arrays)
 
