@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rtaa.model.codegen import cache_directory, compile_function
+from rtaa.model.codegen import _generate, cache_directory, compile_function
 
 
 def _function(name: str) -> ca.Function:
@@ -88,3 +88,11 @@ def test_a_failing_compiler_is_reported(monkeypatch, tmp_path, cached):
     monkeypatch.setenv("CC", "false")  # exits 1 whatever it is given
     with pytest.raises(subprocess.CalledProcessError):
         compile_function(_function("codegen_failing_compiler"))
+
+
+def test_generated_min_and_max_are_inline_not_libm_calls(tmp_path):
+    x = ca.SX.sym("x", 2)
+    source = _generate(ca.Function("codegen_min_max", [x], [ca.fmin(x[0], x[1])]), tmp_path)
+    text = source.read_text()
+    assert "return fmin(x, y);" not in text
+    assert "return (x < y || y != y) ? x : y;" in text

@@ -4,6 +4,7 @@ virtual machine computes, NaN included."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -52,6 +53,12 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
     mission = data.draw(st.sampled_from(SHIPPED) | missions())
     bounds = data.draw(st.integers(0, len(BOUNDS) - 1))
     inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    if len(inp.others) and data.draw(st.booleans()):
+        # Some vehicles reversing: negative longitudinal speeds.
+        o, n = inp.others, len(inp.others)
+        signs = np.array(data.draw(st.lists(st.sampled_from([-1.0, 1.0]), min_size=n, max_size=n)))
+        reversed_ = OtherVehicles(o.x, o.y, o.vx * signs, o.speed * signs, o.heading, o.lane)
+        inp = dataclasses.replace(inp, others=reversed_)
     k = kernel(mission, bounds)
     k.load(inp, u_nom.target_lane, u_nom.target_speed)
     k.evaluate()
