@@ -1,12 +1,17 @@
 """The vehicle model shared by monitor and fallback (numpy, CasADi)."""
 
-from rtaa.model.bicycle import BicycleParams, bicycle_step, limit_acceleration
+from rtaa.model.bicycle import (
+    BicycleParams,
+    bicycle_step,
+    bicycle_step_at_slip,
+    limit_acceleration,
+)
 from rtaa.model.command import Command
 from rtaa.model.fuel import FuelModel
 from rtaa.model.platform import gap, lane_index, road_margin, ttc
 from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.reference import reference_frame, reference_step, reference_successors
-from rtaa.model.tracking import TrackingGains, tracking_controls
+from rtaa.model.tracking import TrackingControls, TrackingGains, tracking_controls
 from rtaa.model.vehicle import ModelConfig, VehicleModel, frames_per_period
 
 __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
@@ -20,8 +25,10 @@ __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # its parts, on CasADi expressions
     "BicycleParams",
     "FuelModel",
+    "TrackingControls",
     "TrackingGains",
     "bicycle_step",
+    "bicycle_step_at_slip",
     "limit_acceleration",
     "tracking_controls",
     # numpy reference
