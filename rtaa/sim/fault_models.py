@@ -138,6 +138,17 @@ def _checkpoint(fault: FaultSpec, mission: Mission, state: MonitorInput) -> Chec
     return None
 
 
+def _checkpoint_before(
+    fault: FaultSpec, mission: Mission, state: MonitorInput, fraction: float
+) -> Checkpoint | None:
+    """The targeted checkpoint (`_checkpoint`) while the ego is short of `fraction` of
+    the way through its stretch (0 = start); None once it is that far, or passed."""
+    c = _checkpoint(fault, mission, state)
+    if c is None or state.x >= c.start + fraction * (c.end - c.start):
+        return None
+    return c
+
+
 def _region(fault: FaultSpec, mission: Mission, state: MonitorInput) -> RestrictedRegion | None:
     """The targeted restricted region while it is not yet behind the ego."""
     regions = [r for r in mission.restricted if fault.target in (None, r.name)]
@@ -187,8 +198,8 @@ class DelayedApproach(FaultModel):
         self, command: Command, state: MonitorInput, fault: FaultSpec, mission: Mission
     ) -> Command:
         """Replace a move toward the checkpoint's lane by the current lane, until late."""
-        c = _checkpoint(fault, mission, state)
-        if c is None or state.x >= c.start + self.late_fraction * (c.end - c.start):
+        c = _checkpoint_before(fault, mission, state, self.late_fraction)
+        if c is None:
             return command
         if abs(command.target_lane - c.lane) < abs(state.lane - c.lane):
             return Command(state.lane, command.target_speed)
@@ -208,8 +219,8 @@ class InefficientReroute(FaultModel):
         self, command: Command, state: MonitorInput, fault: FaultSpec, mission: Mission
     ) -> Command:
         """Target the detour lane (one lane farther from the checkpoint's lane), until late."""
-        c = _checkpoint(fault, mission, state)
-        if c is None or state.x >= c.start + self.late_fraction * (c.end - c.start):
+        c = _checkpoint_before(fault, mission, state, self.late_fraction)
+        if c is None:
             return command
         if state.lane != c.lane:
             away = state.lane + (1 if state.lane > c.lane else -1)
