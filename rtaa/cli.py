@@ -208,7 +208,7 @@ def run(
     monitors = sim.available_monitors()
     if monitor not in monitors:
         _usage(_unknown("monitor", monitor, monitors, "registered"))
-    from rtaa.monitor.reachable import TRAFFIC_MODELS
+    from rtaa.model.reachable import TRAFFIC_MODELS
 
     if traffic is not None and traffic not in TRAFFIC_MODELS:
         _usage(_unknown("traffic model", traffic, sorted(TRAFFIC_MODELS), "known"))

@@ -18,7 +18,7 @@ from rtaa.monitor.admissible import (
     platform_values,
     platform_violation,
 )
-from rtaa.monitor.reachable import ReachableSets
+from rtaa.model.reachable import ReachableSets
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import AlwaysP, Cmp, Sample
 from rtaa.spec.mission import (

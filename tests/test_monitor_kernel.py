@@ -18,7 +18,7 @@ from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.admissible import platform_values
-from rtaa.monitor.compiled import compiled
+from rtaa.model.compiled import compiled
 from rtaa.monitor.kernel import (
     STEP_GAP,
     STEP_LANE,
@@ -26,7 +26,7 @@ from rtaa.monitor.kernel import (
     STEP_TTC,
     AdmissibilityKernel,
 )
-from rtaa.monitor.reachable import TRAFFIC_MODELS, TrafficBounds, reachable_sets
+from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds, reachable_sets
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions

@@ -28,7 +28,7 @@ from rtaa.monitor.admissible import (
 )
 from rtaa.monitor.base import Decision
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
-from rtaa.monitor.reachable import reachable_sets
+from rtaa.model.reachable import reachable_sets
 from rtaa.monitor.successor import (
     CurrentStateMonitor,
     PlatformOnlyMonitor,

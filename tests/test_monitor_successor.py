@@ -16,7 +16,7 @@ from rtaa.model.reference import reference_frame, reference_successors
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, make_monitor
 from rtaa.monitor.check import check_monitor
-from rtaa.monitor.compiled import model_config, shared_model
+from rtaa.model.compiled import model_config, shared_model
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import (
     CurrentStateMonitor,

@@ -13,6 +13,7 @@ from rtaa.fallback.base import (
     register_fallback,
 )
 from rtaa.fallback.conservative import ConservativeFallback, ConservativeSettings
+from rtaa.fallback.emergency import EmergencyLaw, TimeGapSettings
 
 __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # the interface and the registry
@@ -24,6 +25,9 @@ __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # fail-safe input checks
     "input_is_finite",
     "physical_state_is_finite",
+    # the emergency law
+    "EmergencyLaw",
+    "TimeGapSettings",
     # shipped fallbacks
     "ConservativeFallback",
     "ConservativeSettings",

@@ -3,12 +3,14 @@
 A fallback is the controller that runs when a monitor rejects the nominal
 command u_nom: ``solve(inp) -> FallbackResult``. It always returns — a
 fallback that cannot compute its law (non-finite input, solver failure,
-missed deadline) returns its emergency command and says so in `status`.
+missed deadline) returns the emergency law's command
+(`rtaa.fallback.emergency`), with status ``"emergency"`` and the cause.
 
 A command-level fallback (the paper's conservative law) fills `command`; an
-optimal-control fallback also fills `controls` with the low-level control
-sequence it planned, and `command` with the high-level command that
-summarises it, so a world that only executes commands can still run it.
+optimal-control fallback also fills `plan`, the commands it planned one per
+fallback step, which the world executes as planned (`rtaa.model.CommandPlan`),
+and `command` with the plan's first command. The assurance loop
+(`rtaa.assurance`) checks either with the monitor before it runs.
 Fallbacks are registered by name (`register_fallback`) and built by name
 (`make_fallback`), as `Mission.fallback.kind` asks.
 """
@@ -23,7 +25,8 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from rtaa.model.command import Command
+from rtaa.model.command import Command, CommandPlan
+from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.state import MonitorInput
 from rtaa.registry import Registry
 from rtaa.spec.mission import Mission
@@ -44,16 +47,32 @@ class FallbackResult:
     """What a fallback decided to do at one decision instant."""
 
     command: Command
-    """The high-level command to execute (always finite, its lane on the road)."""
+    """The high-level command to execute (always finite, its lane on the road); the
+    plan's first command when there is a plan."""
     status: Literal["ok", "emergency"] = "ok"
     """"emergency": the law could not be computed and the emergency command was returned."""
-    controls: np.ndarray | None = None
-    """Planned low-level controls (N, 2) = (acceleration, steering) per step, for
-    fallbacks that plan them; None for command-level fallbacks."""
+    cause: str | None = None
+    """Why the result is an emergency ("non-finite input", "solver failed: …",
+    "deadline 20 ms overrun", ...); None when the status is ok."""
+    plan: CommandPlan | None = None
+    """The planned commands, one per fallback step, for fallbacks that plan; None for
+    command-level fallbacks (the world then holds `command`)."""
+    predicted: np.ndarray | None = None
+    """The fallback's own prediction of the plan: the state (x, y, heading, speed,
+    fuel used) at the end of each planned step, (N, 5); None without a plan."""
+    cost: float = math.nan
+    """The plan's objective value (NaN for fallbacks that optimise nothing)."""
+    iterations: int = 0
+    """Solver iterations spent (0 for closed-form laws)."""
     diagnostics: Mapping[str, float] = field(default_factory=dict)
     """Named quantities that explain the result (e.g. the leader's gap), SI units."""
     elapsed: float = 0.0
     """Seconds the fallback took."""
+
+    @property
+    def executable(self) -> Command | CommandPlan:
+        """What the world executes: the plan when there is one, else the command."""
+        return self.plan if self.plan is not None else self.command
 
 
 class Fallback(ABC):
@@ -62,8 +81,11 @@ class Fallback(ABC):
     name: ClassVar[str] = ""
     """The name it is registered under."""
 
-    def __init__(self, mission: Mission) -> None:
+    def __init__(self, mission: Mission, traffic: TrafficBounds | str | None = None) -> None:
         self.mission = mission
+        self.traffic = traffic_bounds(traffic)
+        """How the fallback predicts the other vehicles: the monitor's traffic model,
+        so that a plan is made against what it will be checked against."""
 
     @abstractmethod
     def solve(self, inp: MonitorInput) -> FallbackResult:

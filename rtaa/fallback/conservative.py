@@ -1,81 +1,31 @@
 """The paper's fallback: conservative lane following and speed reduction.
 
 "The fallback controller performs conservative lane-following and
-speed-reduction maneuvers to preserve platform safety" (paper, Sec. III). Made
-exact here:
+speed-reduction maneuvers to preserve platform safety" (paper, Sec. III).
+Made exact, that is the emergency law of `rtaa.fallback.emergency` — keep the
+nearest lane, reduce speed until the time gap to the leader is restored —
+registered as a fallback of its own, with status "ok", so the benchmark can
+compare the paper's recovery with the MPC fallback's. The derivation of its
+speed rule is in `rtaa.fallback.emergency`.
 
-Lane. The fallback targets the lane whose centre is nearest to the ego
-(`rtaa.model.lane_index`, highway-env's own rule). A lane change that has
-already crossed the lane boundary is therefore finished, one that has not is
-abandoned — in both cases the ego ends in the lane it mostly occupies, and the
-fallback never starts a lane change of its own.
-
-Speed. Vehicles count as leaders when they are ahead (centre ahead of the
-ego's) and their footprint overlaps the ego's corridor: the lateral band
-covered by the ego's footprint and by the target lane. With headway h
-(bumper to bumper), leader speed v_L, ego speed v₀, the fallback holds one
-target speed v* for one decision period Δ (F frames of dt). highway-env's
-speed tracking, v ← v + dt·(v* − v)/τ_acc at every frame, makes the speed error
-shrink by r = 1 − dt/τ_acc per frame, so after the period
-
-    v₁ = v* + ρ·(v₀ − v*),   distance driven = Δ·v* + a·(v₀ − v*),
-    with ρ = r^F and a = τ_acc·(1 − ρ)
-
-(exact on a straight lane at constant heading). Requiring the time-gap rule
-h₁ ≥ g + τ·v₁ at the end of the period, with the leader at constant speed,
-gives the largest admissible target speed
-
-    v_gap = (h + v_L·Δ − g − (a + τ·ρ)·v₀) / (Δ − a + τ·(1 − ρ)),
-
-minimised over all leaders, and the fallback commands
-
-    v* = clip(min(v_gap, v₀), 0, speed_limit).
-
-g = max(platform.gap, min_gap) and τ = max(platform.ttc, min_time_gap). The
-min with v₀ makes it a speed *reduction*: the fallback never accelerates.
-Whenever v_gap ≥ 0 the end-of-period gap is at least g + τ·v₁, so repeated
-application keeps (or restores) headway ≥ g + τ·v, which also gives gap ≥ g
-and TTC ≥ τ to a leader moving forward (h ≥ τ·v ≥ τ·(v − v_L)). When v_gap < 0
-the gap cannot be restored within one period and v* = 0 brakes as hard as the
-tracking law can. Vehicles behind are not considered: slowing down does not
-help against them.
-
-Fail-safe: with any non-finite physical input the fallback returns its
-emergency command — stay in the current lane, target speed 0.
+Fail-safe: with any non-finite physical input it returns the law's stop
+command with status "emergency".
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
-
-import numpy as np
 
 from rtaa.fallback.base import Fallback, FallbackResult, physical_state_is_finite, register_fallback
-from rtaa.model.command import Command
-from rtaa.model.platform import lane_index
+from rtaa.fallback.emergency import EmergencyLaw, TimeGapSettings
+from rtaa.model.reachable import TrafficBounds
 from rtaa.model.state import MonitorInput
-from rtaa.model.vehicle import ModelConfig
 from rtaa.spec.mission import Mission
 
 __all__ = ["ConservativeFallback", "ConservativeSettings"]
 
-
-@dataclass(frozen=True)
-class ConservativeSettings:
-    """Floors of the conservative law, for missions whose S_p limits are loose or zero."""
-
-    min_time_gap: float = 1.0
-    """Smallest time gap τ the law keeps to a leader, s (used when platform.ttc is smaller)."""
-    min_gap: float = 2.0
-    """Smallest standstill gap g the law keeps, m (used when platform.gap is smaller)."""
-
-    def __post_init__(self) -> None:
-        if not self.min_time_gap > 0:
-            raise ValueError(f"min_time_gap must be positive, found {self.min_time_gap} s")
-        if not self.min_gap >= 0:
-            raise ValueError(f"min_gap must be ≥ 0, found {self.min_gap} m")
+ConservativeSettings = TimeGapSettings
+"""The conservative fallback's settings are the time-gap law's floors."""
 
 
 @register_fallback("conservative")
@@ -83,68 +33,31 @@ class ConservativeFallback(Fallback):
     """Keep the nearest lane and reduce speed until the time gap to the leader is restored.
 
     Options (keyword arguments of `make_fallback`) are the fields of
-    `ConservativeSettings`.
+    `TimeGapSettings`; `traffic` is accepted and unused (the law sees the
+    vehicles as they are now).
     """
 
-    def __init__(self, mission: Mission, **options: float) -> None:
-        super().__init__(mission)
-        self.settings = ConservativeSettings(**options)
-        config = ModelConfig.from_simulation(
-            mission.simulation.frequency, mission.monitor.step, lane_width=mission.road.lane_width
-        )
-        self.time_gap = max(mission.platform.ttc, self.settings.min_time_gap)
+    def __init__(
+        self, mission: Mission, traffic: TrafficBounds | str | None = None, **options: float
+    ) -> None:
+        super().__init__(mission, traffic)
+        self.law = EmergencyLaw(mission, TimeGapSettings(**options))
+        """The time-gap law it runs."""
+        self.settings = self.law.settings
+        self.time_gap = self.law.time_gap
         """τ of the time-gap rule, s."""
-        self.standstill_gap = max(mission.platform.gap, self.settings.min_gap)
+        self.standstill_gap = self.law.standstill_gap
         """g of the time-gap rule, m."""
-        self.period = config.step_duration
+        self.period = self.law.period
         """Δ: how long the command is held, s."""
-        tau_acc = config.gains.tau_acc
-        self._remaining = (1 - config.frame_dt / tau_acc) ** config.frames_per_step
-        self._carried = tau_acc * (1 - self._remaining)
 
     def solve(self, inp: MonitorInput) -> FallbackResult:
         """Nearest lane, and the largest target speed ≤ v₀ that restores the time gap."""
         start = time.perf_counter()
-        road = self.mission.road
+        command, diagnostics = self.law.explain(inp)
         if not physical_state_is_finite(inp):
-            lane = min(max(int(inp.lane), 0), road.lanes - 1)
             return FallbackResult(
-                Command(lane, 0.0), status="emergency", elapsed=time.perf_counter() - start
-            )
-        lane = int(lane_index(inp.y, road.lane_width, road.lanes))
-        headway, leader_speed = self._leaders(inp, lane)
-        gap_speeds = self._gap_speeds(headway, leader_speed, inp.speed)
-        gap_speed = float(np.min(gap_speeds, initial=np.inf))
-        target = min(max(min(gap_speed, inp.speed), 0.0), road.speed_limit)
-        nearest = int(np.argmin(headway)) if headway.size else -1
-        diagnostics = {
-            "leader_headway": float(headway[nearest]) if headway.size else math.inf,
-            "leader_speed": float(leader_speed[nearest]) if headway.size else math.nan,
-            "gap_speed": gap_speed,
-            "time_gap": self.time_gap,
-            "standstill_gap": self.standstill_gap,
-        }
-        return FallbackResult(
-            Command(lane, target), diagnostics=diagnostics, elapsed=time.perf_counter() - start
-        )
-
-    def _leaders(self, inp: MonitorInput, lane: int) -> tuple[np.ndarray, np.ndarray]:
-        """Headways (bumper to bumper, m) and longitudinal speeds of the vehicles ahead in
-        the corridor between the ego's footprint and the target lane's band."""
-        road, car = self.mission.road, self.mission.vehicle
-        centre = road.lane_center(lane)
-        low = min(inp.y - car.width / 2, centre - road.lane_width / 2)
-        high = max(inp.y + car.width / 2, centre + road.lane_width / 2)
-        others = inp.others
-        ahead = others.x - inp.x
-        counts = (others.y + car.width / 2 > low) & (others.y - car.width / 2 < high) & (ahead > 0)
-        return ahead[counts] - car.length, others.vx[counts]
-
-    def _gap_speeds(
-        self, headway: np.ndarray, leader_speed: np.ndarray, speed: float
-    ) -> np.ndarray:
-        """v_gap per leader: the largest held target speed ending the period at the time gap."""
-        tau, rho, carried, period = self.time_gap, self._remaining, self._carried, self.period
-        slack = headway + leader_speed * period - self.standstill_gap
-        slack = slack - (carried + tau * rho) * speed
-        return slack / (period - carried + tau * (1 - rho))
+                command, status="emergency", cause="non-finite input",
+                elapsed=time.perf_counter() - start,
+            )  # fmt: skip
+        return FallbackResult(command, diagnostics=diagnostics, elapsed=time.perf_counter() - start)

@@ -6,7 +6,7 @@ from rtaa.model.bicycle import (
     bicycle_step_at_slip,
     limit_acceleration,
 )
-from rtaa.model.command import Command
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.fuel import FuelModel
 from rtaa.model.platform import gap, lane_index, road_margin, ttc
 from rtaa.model.predictor import SuccessorPredictor
@@ -17,6 +17,7 @@ from rtaa.model.vehicle import ModelConfig, VehicleModel, frames_per_period
 __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # commands
     "Command",
+    "CommandPlan",
     # the model and its hot path
     "ModelConfig",
     "SuccessorPredictor",

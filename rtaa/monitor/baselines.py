@@ -37,7 +37,7 @@ from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, platform_values
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
-from rtaa.monitor.reachable import ReachableSets
+from rtaa.model.reachable import ReachableSets
 from rtaa.spec.mission import Mission
 
 __all__ = ["NoAssurance", "SimplexMonitor", "SimplexThresholds", "platform_margins"]

@@ -10,7 +10,7 @@
 2. S_p at each successor against the other vehicles' reachable sets, for all
    vehicles and all k at once: the worst-case gap, TTC and road margin, and
    the first k with a violated predicate (the same definitions as
-   `rtaa.monitor.admissible` / `rtaa.monitor.reachable`, which the tests hold
+   `rtaa.monitor.admissible` / `rtaa.model.reachable`, which the tests hold
    this to);
 3. for each region atom of the mission (``at`` checkpoint / goal, ``in``
    restricted region), the first frame strictly between two successors at
@@ -22,7 +22,7 @@
 The mission's geometry and limits are a parameter vector, not constants, so
 one compiled Function serves every mission with the same structure: the cache
 key is (model configuration, H, vehicle slots, region slots); see
-`rtaa.monitor.compiled` for the build and its on-disk cache. Vehicles are
+`rtaa.model.compiled` for the build and its on-disk cache. Vehicles are
 padded to a multiple of `SLOT_BLOCK` with parked vehicles far ahead, regions
 with empty ones.
 """
@@ -40,8 +40,8 @@ from rtaa.model.predictor import bind_buffers
 from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import region_atoms
-from rtaa.monitor.compiled import compiled, model_config, shared_model
-from rtaa.monitor.reachable import TrafficBounds
+from rtaa.model.compiled import compiled, model_config, shared_model
+from rtaa.model.reachable import TrafficBounds
 from rtaa.spec.formula import AtRegion
 from rtaa.spec.mission import Mission
 
@@ -101,7 +101,7 @@ def _traffic(slots: int) -> ca.Function:
     under full braking, time to v_cap under full acceleration."""
     others = ca.SX.sym("others", slots, 5)
     params = ca.SX.sym("params", _SCALARS)
-    # As rtaa.monitor.reachable: speeds below 0 are 0, and a bound of 0 (constant
+    # As rtaa.model.reachable: speeds below 0 are 0, and a bound of 0 (constant
     # velocity) divides by a tiny one.
     v = ca.fmax(others[:, 2], 0)
     cap = ca.fmax(v, params[_LIMIT])
@@ -126,7 +126,7 @@ def _platform_step(slots: int) -> ca.Function:
     """S_p at one successor: (successor[5], tau, target lane, traffic[slots×6], params)
     → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin)].
 
-    The quantities of rtaa.monitor.reachable and rtaa.monitor.admissible, in fewer
+    The quantities of rtaa.model.reachable and rtaa.monitor.admissible, in fewer
     operations (an SX ``if_else`` evaluates both branches and four more): full
     braking / acceleration lasts min(tau, time to a standstill / to v_cap), a band
     test compares a vehicle's distance to the nearer band centre, and "not on a

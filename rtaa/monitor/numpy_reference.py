@@ -5,7 +5,7 @@ Algorithm 1, same S_p and S_m, same in-between entry frames) without CasADi:
 the ego's frames come from the numpy model (`rtaa.model.reference`, one lane
 per period toward u_nom's lane and its speed clipped to [0, 40] m/s, as the
 world executes a command), the
-reachable sets from `rtaa.monitor.reachable`, S_p from
+reachable sets from `rtaa.model.reachable`, S_p from
 `rtaa.monitor.admissible.platform_values`, and the entry frames from the region
 atoms' own ``holds``. `bench/monitor_cost.py` times it beside the compiled
 monitor; the tests require both to decide alike.
@@ -31,8 +31,8 @@ from rtaa.monitor.admissible import (
     region_atoms,
 )
 from rtaa.monitor.base import Decision, Violation
-from rtaa.monitor.compiled import model_config
-from rtaa.monitor.reachable import TrafficBounds, reachable_sets, traffic_bounds
+from rtaa.model.compiled import model_config
+from rtaa.model.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
 

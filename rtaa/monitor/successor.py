@@ -7,7 +7,7 @@ first successor outside S_p ∩ S_m; otherwise it accepts. On rejection it runs
 the fallback (default: the paper's ``"conservative"`` fallback).
 
 - S_p at x̂_{t+k}: against the other vehicles' reachable sets
-  (`rtaa.monitor.reachable`), worst case (`rtaa.monitor.admissible`).
+  (`rtaa.model.reachable`), worst case (`rtaa.monitor.admissible`).
 - ẑ_{t+k}: the automaton reads the Sample of x̂_{t+k} (time t + kΔ, position,
   lane from y, y, speed, worst-case gap and TTC, fuel), preceded by the Sample
   of every frame in the period at which the ego enters a checkpoint, the goal or
@@ -46,10 +46,10 @@ from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
-from rtaa.monitor.compiled import model_config, shared_model
+from rtaa.model.compiled import model_config, shared_model
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
-from rtaa.monitor.reachable import TrafficBounds, traffic_bounds
+from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission

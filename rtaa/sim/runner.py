@@ -23,7 +23,7 @@ from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
 from rtaa.monitor.base import Decision, Monitor, make_monitor, registered
-from rtaa.monitor.reachable import ReachableSets
+from rtaa.model.reachable import ReachableSets
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS
@@ -102,7 +102,7 @@ class RunSettings:
     activation_delay: tuple[float, float] | None = None
     """Randomized fault onset, s after the activation formula first holds; None: at once."""
     traffic: str | None = None
-    """Traffic model of predicting monitors (`rtaa.monitor.reachable.TRAFFIC_MODELS`);
+    """Traffic model of predicting monitors (`rtaa.model.reachable.TRAFFIC_MODELS`);
     None: the monitor's default (sound reachable sets)."""
 
     def __post_init__(self) -> None:

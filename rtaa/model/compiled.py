@@ -1,4 +1,7 @@
-"""Building the monitor's CasADi Functions once: shared models and compiled kernels.
+"""Building CasADi Functions once: shared models and compiled kernels.
+
+The monitor's kernels and the MPC fallback's solvers are built here, so the two
+predict with one model per mission (`model_config`, `shared_model`).
 
 Each process builds a kernel once (an in-memory cache keyed by its structure);
 compiled to C, the shared library is also kept on disk
@@ -8,6 +11,7 @@ compiled to C, the shared library is also kept on disk
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 
@@ -15,14 +19,18 @@ from rtaa.model.bicycle import BicycleParams
 from rtaa.model.codegen import compile_function
 from rtaa.model.fuel import FuelModel
 from rtaa.model.vehicle import ModelConfig, VehicleModel
-from rtaa.spec.mission import Mission
 
 __all__ = ["compiled", "model_config", "shared_model"]
 
 
-def model_config(mission: Mission) -> ModelConfig:
+def model_config(mission: Any) -> ModelConfig:
     """The vehicle model of `mission`'s world: its frame rate, decision period, lane
-    width and lanes, vehicle length and fuel constants."""
+    width and lanes, vehicle length and fuel constants.
+
+    `mission` is a compiled `rtaa.spec.mission.Mission`; it is read by attribute
+    (simulation, monitor, road, vehicle), since the model's room does not import
+    the spec.
+    """
     car = mission.vehicle
     return ModelConfig.from_simulation(
         mission.simulation.frequency,
