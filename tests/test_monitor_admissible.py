@@ -10,6 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtaa.model.platform import gap, road_margin, ttc
+from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.admissible import (
     MissionAdmissibility,
@@ -18,7 +19,6 @@ from rtaa.monitor.admissible import (
     platform_values,
     platform_violation,
 )
-from rtaa.model.reachable import ReachableSets
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import AlwaysP, Cmp, Sample
 from rtaa.spec.mission import (

@@ -15,10 +15,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rtaa.model.command import executable_lane
+from rtaa.model.compiled import compiled
 from rtaa.model.platform import lane_index
+from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds, reachable_sets
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.admissible import platform_values
-from rtaa.model.compiled import compiled
 from rtaa.monitor.kernel import (
     STEP_GAP,
     STEP_LANE,
@@ -26,7 +27,6 @@ from rtaa.monitor.kernel import (
     STEP_TTC,
     AdmissibilityKernel,
 )
-from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds, reachable_sets
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions

@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
+from rtaa.model.reachable import reachable_sets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import (
     MissionAdmissibility,
@@ -28,7 +29,6 @@ from rtaa.monitor.admissible import (
 )
 from rtaa.monitor.base import Decision
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
-from rtaa.model.reachable import reachable_sets
 from rtaa.monitor.successor import (
     CurrentStateMonitor,
     PlatformOnlyMonitor,

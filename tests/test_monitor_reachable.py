@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from rtaa.model.command import Command
-from rtaa.model.state import OtherVehicles
 from rtaa.model.reachable import ReachableSets, TrafficBounds, reachable_sets, traffic_bounds
+from rtaa.model.state import OtherVehicles
 from rtaa.sim.env import MissionEnv
 from rtaa.spec.compile import load_mission
 

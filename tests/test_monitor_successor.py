@@ -12,11 +12,11 @@ import pytest
 
 from rtaa.fallback import make_fallback
 from rtaa.model.command import Command
+from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.reference import reference_frame, reference_successors
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, make_monitor
 from rtaa.monitor.check import check_monitor
-from rtaa.model.compiled import model_config, shared_model
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import (
     CurrentStateMonitor,

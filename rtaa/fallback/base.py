@@ -106,9 +106,13 @@ register_fallback = FALLBACKS.register
 """Class decorator: register a fallback under a name."""
 
 
-def make_fallback(name: str, mission: Mission, **options: object) -> Fallback:
-    """A new fallback of the registered kind `name` for `mission`."""
-    return FALLBACKS.lookup(name)(mission, **options)
+def make_fallback(
+    name: str, mission: Mission, traffic: TrafficBounds | str | None = None, **options: object
+) -> Fallback:
+    """A new fallback of the registered kind `name` for `mission`, predicting the other
+    vehicles with `traffic` (a `TrafficBounds`, a name of `TRAFFIC_MODELS`, or None for
+    the default)."""
+    return FALLBACKS.lookup(name)(mission, traffic, **options)
 
 
 def physical_state_is_finite(inp: MonitorInput) -> bool:

@@ -38,9 +38,9 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.platform import lane_index, road_margin
+from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import Violation
-from rtaa.model.reachable import ReachableSets
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Progress
 from rtaa.spec.formula import AtRegion, Overlaps, Sample

@@ -34,10 +34,10 @@ from typing import Literal
 
 from rtaa.fallback import input_is_finite, make_fallback
 from rtaa.model.command import Command
+from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, platform_values
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
-from rtaa.model.reachable import ReachableSets
 from rtaa.spec.mission import Mission
 
 __all__ = ["NoAssurance", "SimplexMonitor", "SimplexThresholds", "platform_margins"]

@@ -36,12 +36,12 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.command import LANE_STEP
+from rtaa.model.compiled import compiled, model_config, shared_model
 from rtaa.model.predictor import bind_buffers
+from rtaa.model.reachable import TrafficBounds
 from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import region_atoms
-from rtaa.model.compiled import compiled, model_config, shared_model
-from rtaa.model.reachable import TrafficBounds
 from rtaa.spec.formula import AtRegion
 from rtaa.spec.mission import Mission
 

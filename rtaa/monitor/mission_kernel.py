@@ -41,8 +41,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from rtaa.model.predictor import bind_buffers
 from rtaa.model.compiled import compiled
+from rtaa.model.predictor import bind_buffers
 from rtaa.monitor.kernel import lane_of
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Plan

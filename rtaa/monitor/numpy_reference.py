@@ -21,7 +21,9 @@ import numpy.typing as npt
 
 from rtaa.fallback import Fallback, input_is_finite, make_fallback
 from rtaa.model.command import Command, executable_lane
+from rtaa.model.compiled import model_config
 from rtaa.model.platform import lane_index
+from rtaa.model.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.model.reference import reference_frame
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import (
@@ -31,8 +33,6 @@ from rtaa.monitor.admissible import (
     region_atoms,
 )
 from rtaa.monitor.base import Decision, Violation
-from rtaa.model.compiled import model_config
-from rtaa.model.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
 

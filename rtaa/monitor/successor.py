@@ -41,15 +41,15 @@ import numpy.typing as npt
 
 from rtaa.fallback import Fallback, FallbackResult, input_is_finite, make_fallback
 from rtaa.model.command import Command
+from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
+from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
-from rtaa.model.compiled import model_config, shared_model
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
-from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission

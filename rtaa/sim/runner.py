@@ -20,10 +20,10 @@ import gymnasium
 import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
 from rtaa.monitor.base import Decision, Monitor, make_monitor, registered
-from rtaa.model.reachable import ReachableSets
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS
