@@ -64,6 +64,10 @@ class FallbackResult:
     """The plan's objective value (NaN for fallbacks that optimise nothing)."""
     iterations: int = 0
     """Solver iterations spent (0 for closed-form laws)."""
+    alternatives: tuple[FallbackResult, ...] = ()
+    """Other admissible-looking plans the fallback found, best first. The assurance
+    loop checks this result's plan first, then these in order, and runs the first
+    that passes the monitor's own S_p ∩ S_m check."""
     diagnostics: Mapping[str, float] = field(default_factory=dict)
     """Named quantities that explain the result (e.g. the leader's gap), SI units."""
     elapsed: float = 0.0
