@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -17,6 +18,7 @@ from rtaa.model import (
     SuccessorPredictor,
     TrackingGains,
     VehicleModel,
+    tracking_controls,
     frames_per_period,
     gap,
     road_margin,
@@ -319,3 +321,26 @@ def test_road_margin_is_distance_from_footprint_side_to_nearer_edge():
 def test_road_margin_is_negative_when_the_footprint_leaves_the_road():
     assert road_margin(-2.5, 2.0, 4.0, 4) == pytest.approx(-1.5)
     np.testing.assert_allclose(road_margin(np.array([14.0, 6.0]), 2.0, 4.0, 4), [-1.0, 7.0])
+
+
+@given(st.floats(-2.0, 2.0) | st.sampled_from([
+    math.sin(math.pi / 4), math.nextafter(math.sin(math.pi / 4), 1.0), 1.0, -1.0,
+    -math.sin(math.pi / 4), math.nextafter(-math.sin(math.pi / 4), -1.0),
+]))
+def test_heading_reference_equals_highway_env_and_has_a_finite_derivative(ratio):
+    """The tracking law clips the ratio v_lat / v before arcsin (so the OCP fallback's
+    derivatives stay finite); the heading reference is highway-env's
+    clip(arcsin(clip(u, ±1)), ±π/4) exactly, for every u."""
+    u = ca.SX.sym("u")
+    state = ca.vertcat(0.0, 0.0, 0.0, 1.0, 0.0)
+    # y = 0, target_y = u·τ_lat with v = 1: the lateral speed command is u.
+    gains = TrackingGains()
+    tracked = tracking_controls(state, u * gains.tau_lateral, 1.0, gains, 5.0)
+    slip = ca.Function("slip", [u], [tracked.slip_sine, ca.jacobian(tracked.slip_sine, u)])
+    value, derivative = (float(v) for v in slip(ratio))
+    heading_ref = float(np.clip(np.arcsin(np.clip(ratio, -1, 1)), -np.pi / 4, np.pi / 4))
+    rate = heading_ref / gains.tau_heading
+    z = float(np.clip(5.0 / 2 / 1.0 * rate, -1, 1))
+    expected = float(np.clip(z, -gains.max_slip_sine, gains.max_slip_sine))
+    assert value == expected
+    assert math.isfinite(derivative)

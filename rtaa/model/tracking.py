@@ -102,13 +102,21 @@ def _not_zero(value: ca.SX, eps: float) -> ca.SX:
     return ca.if_else(ca.fabs(value) > eps, value, ca.if_else(value >= 0, eps, -eps))
 
 
+_HEADING_SINE = math.nextafter(math.sin(math.pi / 4), 1.0)
+"""The smallest double whose arcsin is ≥ π/4. highway-env clips arcsin(clip(u, ±1))
+to ±π/4; clipping u to ±this first gives the same value for every u (arcsin is
+monotone), and keeps the derivative finite where highway-env's inner clip binds
+(arcsin' is infinite at ±1, and 0 · inf is NaN), which an optimal-control
+fallback differentiating this law needs."""
+
+
 def _slip_command_sine(
     state: ca.SX, target_y: ca.SX, gains: TrackingGains, length: float
 ) -> ca.SX:
     """z = sin s of the slip angle s the steering law commands (steps 1–4), in [-1, 1]."""
     speed = _not_zero(state[SPEED], gains.speed_floor)
     lateral_speed_command = -(1 / gains.tau_lateral) * (state[Y] - target_y)
-    heading_command = ca.asin(_clip(lateral_speed_command / speed, -1, 1))
+    heading_command = ca.asin(_clip(lateral_speed_command / speed, -_HEADING_SINE, _HEADING_SINE))
     heading_ref = 0.0 + _clip(heading_command, -math.pi / 4, math.pi / 4)
     heading_rate_command = (1 / gains.tau_heading) * wrap_to_pi(heading_ref - state[HEADING])
     return _clip(length / 2 / speed * heading_rate_command, -1, 1)
