@@ -1,6 +1,6 @@
 """Fallback controllers: what runs when a monitor rejects the nominal command.
 
-Importing this package registers the shipped fallbacks (``"conservative"``).
+Importing this package registers the shipped fallbacks (``"conservative"``, ``"mpc"``).
 """
 
 from rtaa.fallback.base import (
@@ -14,6 +14,7 @@ from rtaa.fallback.base import (
 )
 from rtaa.fallback.conservative import ConservativeFallback, ConservativeSettings
 from rtaa.fallback.emergency import EmergencyLaw, TimeGapSettings
+from rtaa.fallback.mpc import MPCFallback, MPCSettings
 
 __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # the interface and the registry
@@ -31,4 +32,6 @@ __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # shipped fallbacks
     "ConservativeFallback",
     "ConservativeSettings",
+    "MPCFallback",
+    "MPCSettings",
 ]

@@ -121,6 +121,7 @@ class VehicleModel:
         self.step = self._build_step()
         """step:(state[5], command[2]) → (next[5]): one decision period (frames unrolled)."""
         self._rollouts: dict[int, ca.Function] = {}
+        self._frame_rollouts: dict[int, ca.Function] = {}
         self._successors: dict[tuple[int, int, bool], ca.Function] = {}
 
     def _build_bicycle(self) -> ca.Function:
@@ -191,6 +192,19 @@ class VehicleModel:
             accumulated = self.step.mapaccum(f"rollout_{horizon}", horizon)
             self._rollouts[horizon] = accumulated
         return self._rollouts[horizon]
+
+    def frame_rollout(self, frames: int) -> ca.Function:
+        """frames_n:(state[5], commands[2×n]) → (states[5×n]): command f held at frame f.
+
+        Column f of `states` is the state after frame f + 1. No lane clamp is applied:
+        the commands are taken as the world's `CommandAction.act` hands them to the
+        ego (a plan whose lanes stay within one lane of the ego's, as the MPC
+        fallback's do, is clamped by nothing).
+        """
+        _check_positive("frames", frames)
+        if frames not in self._frame_rollouts:
+            self._frame_rollouts[frames] = self.frame.mapaccum(f"frames_{frames}", frames)
+        return self._frame_rollouts[frames]
 
     def successors(self, horizon: int, candidates: int = 1, jit: bool = False) -> ca.Function:
         """Successors of holding each candidate command for `horizon` periods.
