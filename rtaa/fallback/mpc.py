@@ -21,8 +21,8 @@ longitudinal motion is linear. The mission enters three ways:
   the ego's centre kept short of a restricted region its footprint would
   overlap; short of a checkpoint window's end until the checkpoint's lane is
   reached; far enough along for the time budget and the checkpoint's deadline;
-  the road's edges hold by construction (every plan's lanes are on the road)
-  and are checked;
+  the road's edges: every plan's lanes are on the road, and a plan whose
+  footprint leaves the road (from a start on it) is not used;
 - objective: progress toward the goal, then comfort (smooth target speeds);
 - ranking: a plan's cost adds 10 per lane it ends from the lane the mission
   wants, so the checkpoint's lane (or the way out of a restricted lane) comes
@@ -40,6 +40,7 @@ executed since (one decision period), else from the current speed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -210,19 +211,36 @@ class MPCFallback(Fallback):
     def _optimise(
         self, inp: MonitorInput, plan: LanePlan, desired: int, neighbours: _Neighbours
     ) -> _Candidate:
-        """Solve the speed problem along `plan` and check its exact rollout."""
+        """Solve the speed problem along `plan` and check its exact rollout.
+
+        Which rows hold depends on the lateral path, which depends a little on the
+        speeds: the rows are taken from the rollout of the guess, and once more from
+        the rollout of the solution when that changes them (at most two solves).
+        """
         s, n = self.settings, self.settings.horizon
-        guess = self._guess(plan, inp.speed)
-        states = self._roll(inp, plan, guess)
+        speeds = self._guess(plan, inp.speed)
+        states = self._roll(inp, plan, speeds)
         rows = _Rows(self, inp, plan, states, neighbours)
-        cosines = rows.cosines(states)
         scale = self.mission.road.speed_limit * n * s.step
         held = inp.target_speed if math.isfinite(inp.target_speed) else inp.speed
-        params = self.problem.parameters(
-            inp.x, inp.speed, held, scale, cosines, rows.bound.T, rows.lowest.T, rows.side
-        )
-        solution = self.problem.solve(params, rows.lbg, rows.ubg, self._speed_cap(), guess)
-        states = self._roll(inp, plan, solution.speeds)
+        iterations = 0
+        for _ in range(2):
+            params = self.problem.parameters(
+                inp.x, inp.speed, held, scale, rows.cosines(states), rows.bound.T,
+                rows.lowest.T, rows.side,
+            )  # fmt: skip
+            solution = self.problem.solve(params, rows.lbg, rows.ubg, self._speed_cap(), speeds)
+            iterations += solution.iterations
+            if not solution.success:
+                break
+            speeds = solution.speeds
+            states = self._roll(inp, plan, speeds)
+            after = _Rows(self, inp, plan, states, neighbours)
+            same = np.array_equal(after.lbg, rows.lbg) and np.array_equal(after.ubg, rows.ubg)
+            rows = after
+            if same:
+                break
+        solution = dataclasses.replace(solution, iterations=iterations)
         violation = math.inf
         if solution.success:
             violation = rows.violation(states, solution.speeds, inp.speed)
@@ -382,7 +400,20 @@ class _Rows:
         short = np.maximum(self.lbg - values, 0.0)
         over = np.maximum(values - self.ubg, 0.0)
         short[-1] = 0.0  # the budget's progress row is soft: a late plan can still be the best
-        return float(np.max(np.maximum(short, over)))
+        return max(float(np.max(np.maximum(short, over))), self._off_road(frames))
+
+    def _off_road(self, frames: np.ndarray) -> float:
+        """How far the footprint leaves the road on `frames`, m, for an ego that starts on
+        it (0 otherwise: a plan cannot undo where the ego already is)."""
+        road, car = self.fallback.mission.road, self.fallback.mission.vehicle
+        left, right = -road.lane_width / 2, (road.lanes - 1) * road.lane_width + road.lane_width / 2
+
+        def margin(y: np.ndarray) -> np.ndarray:
+            return np.minimum(y - car.width / 2 - left, right - (y + car.width / 2))
+
+        if float(margin(np.array([self.inp.y]))[0]) < 0:
+            return 0.0
+        return float(max(0.0, -np.min(margin(frames[:, 1]))))
 
 
 class _Neighbours:

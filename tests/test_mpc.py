@@ -1,0 +1,211 @@
+"""The MPC fallback: its plans keep the constraints it states, and it fails safe."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from rtaa.fallback import FALLBACKS, MPCFallback, make_fallback
+from rtaa.fallback.lane_plans import LanePlan, MissionLanes
+from rtaa.model.compiled import model_config
+from rtaa.model.platform import lane_index
+from rtaa.model.reference import reference_frame
+from rtaa.spec.compile import load_mission
+from rtaa.testing import monitor_inputs
+
+SPECS = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.mission"))
+LAYOUTS = [p for p in SPECS if p.stem != "tour"]
+
+
+@functools.cache
+def _mission(path: Path):
+    return load_mission(path)
+
+
+@functools.cache
+def _mpc(path: Path, **options) -> MPCFallback:
+    fallback = make_fallback("mpc", _mission(path), traffic="nominal", deadline=10.0, **options)
+    assert isinstance(fallback, MPCFallback)
+    return fallback
+
+
+def test_mpc_is_registered_and_reads_the_spec_block():
+    mission = _mission(LAYOUTS[0])
+    fallback = _mpc(LAYOUTS[0])
+    assert FALLBACKS["mpc"] is MPCFallback
+    assert fallback.settings.horizon == mission.fallback.horizon
+    assert fallback.settings.step == mission.fallback.step
+    assert fallback.frames_per_step == round(mission.fallback.step * mission.simulation.frequency)
+
+
+def _rollout(mission, inp, plan, frames: int) -> np.ndarray:
+    """The plan's frames by the numpy reference model (highway-env's law, not CasADi's)."""
+    config = model_config(mission)
+    state = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])
+    out = []
+    for f in range(frames):
+        command = plan.command_at(f)
+        after, _controls = reference_frame(
+            state, (command.target_lane, command.target_speed), config
+        )
+        state = after[0]
+        out.append(state.copy())
+    return np.array(out)
+
+
+def _stated_violations(fallback: MPCFallback, inp, result) -> list[str]:
+    """Every constraint the MPC's docstring states, checked independently on the numpy
+    reference rollout of the plan, nominal traffic (constant velocity in lane)."""
+    mission, s = fallback.mission, fallback.settings
+    road, car, limits = mission.road, mission.vehicle, mission.platform
+    m, n = fallback.frames_per_step, s.horizon
+    frames = _rollout(mission, inp, result.plan, n * m)
+    ends = frames[m - 1 :: m]
+    problems = []
+    start_lane = int(lane_index(inp.y, road.lane_width, road.lanes))
+    lanes = {start_lane, result.plan.commands[-1].target_lane}
+    others = inp.others
+    other_lanes = lane_index(others.y, road.lane_width, road.lanes)
+    for lane in lanes:
+        ahead = [i for i in range(len(others)) if other_lanes[i] == lane and others.x[i] > inp.x]
+        behind = [i for i in range(len(others)) if other_lanes[i] == lane and others.x[i] <= inp.x]
+        chosen = []
+        if ahead:
+            chosen.append((min(ahead, key=lambda i: others.x[i]), 1))
+        if behind:
+            chosen.append((max(behind, key=lambda i: others.x[i]), -1))
+        band = road.lane_width / 2 + car.width / 2
+        for i, side in chosen:
+            for k, (x, y, _h, v, _f) in enumerate(ends):
+                t = (k + 1) * s.step
+                ox = others.x[i] + max(others.vx[i], 0.0) * t
+                ego_lane = int(lane_index(y, road.lane_width, road.lanes))
+                held = result.plan.commands[k].target_lane
+                in_band = min(abs(others.y[i] - ego_lane * road.lane_width),
+                              abs(others.y[i] - held * road.lane_width)) < band
+                headway = side * (ox - x) - car.length
+                if abs(others.y[i] - y) - car.width < limits.gap and headway < limits.gap - 1e-6:
+                    problems.append(f"gap to vehicle {i} at step {k}")
+                closing = v - others.vx[i]
+                if side > 0 and in_band and headway - limits.ttc * closing < -1e-6:
+                    problems.append(f"ttc to vehicle {i} at step {k}")
+    previous = inp.speed
+    for k, command in enumerate(result.plan.commands):
+        acceleration = (command.target_speed - previous) / fallback.config.gains.tau_acc
+        if not -s.max_braking - 1e-6 <= acceleration <= s.max_acceleration + 1e-6:
+            problems.append(f"acceleration {acceleration:.2f} at step {k}")
+        previous = ends[k, 3]
+    for region in mission.restricted:
+        if inp.x >= region.start:
+            continue
+        top = region.lanes[0] * road.lane_width - road.lane_width / 2
+        bottom = region.lanes[1] * road.lane_width + road.lane_width / 2
+        for x, y, *_ in frames:
+            if y + car.width / 2 > top and y - car.width / 2 < bottom and x >= region.start:
+                problems.append(f"restricted {region.name} entered at x={x:.1f}")
+                break
+    def margin(y):
+        edge = road.lane_width / 2 - car.width / 2
+        return np.minimum(y + edge, (road.lanes - 1) * road.lane_width + edge - y)
+
+    if margin(inp.y) >= 0 and np.min(margin(frames[:, 1])) < -1e-9:
+        problems.append(f"off the road by {-np.min(margin(frames[:, 1])):.2f} m")
+    return problems
+
+
+@pytest.mark.parametrize("path", LAYOUTS, ids=lambda p: p.stem)
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_a_plan_with_status_ok_keeps_its_constraints_on_the_reference_rollout(path, data):
+    fallback = _mpc(path)
+    inp = data.draw(monitor_inputs(fallback.mission, max_vehicles=10))
+    result = fallback.solve(inp)
+    event(f"status {result.status}")
+    if result.status != "ok":
+        assert result.cause
+        return
+    assert result.plan is not None and result.plan.first == result.command
+    assert _stated_violations(fallback, inp, result) == []
+    for alternative in result.alternatives:
+        assert _stated_violations(fallback, inp, alternative) == []
+
+
+def test_the_property_above_sees_plans():
+    """Guard against the property passing on emergencies alone: most drawn states give a
+    plan (the mission's start, traffic far away)."""
+    fallback = _mpc(LAYOUTS[0])
+    inp = _start(fallback.mission)
+    result = fallback.solve(inp)
+    assert result.status == "ok", result.cause
+    assert _stated_violations(fallback, inp, result) == []
+
+
+def _start(mission):
+    from rtaa.model.state import MonitorInput, OtherVehicles
+
+    s = mission.start
+    return MonitorInput(
+        time=0.0, fuel=0.0, x=s.position, y=mission.road.lane_center(s.lane), heading=0.0,
+        speed=s.speed, lane=s.lane, target_lane=s.lane, target_speed=s.speed,
+        others=OtherVehicles.from_rows([]), visited=frozenset(), goal_reached=False,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("field", ["x", "y", "speed", "heading", "time"])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_input_gives_the_emergency_law_with_its_cause(field, value):
+    fallback = _mpc(LAYOUTS[0])
+    inp = dataclasses.replace(_start(fallback.mission), **{field: value})
+    result = fallback.solve(inp)
+    assert result.status == "emergency"
+    assert result.cause == "non-finite input"
+    assert result.plan is None
+    assert math.isfinite(result.command.target_speed)
+    assert 0 <= result.command.target_lane < fallback.mission.road.lanes
+
+
+def test_a_deadline_of_zero_gives_the_emergency_law():
+    fallback = make_fallback("mpc", _mission(LAYOUTS[0]), traffic="nominal", deadline=0.0)
+    result = fallback.solve(_start(fallback.mission))
+    assert result.status == "emergency"
+    assert result.cause is not None and result.cause.startswith("deadline 0 ms overrun")
+
+
+def test_a_solver_made_to_fail_gives_the_emergency_law():
+    """No SQP iteration allowed: sqpmethod reports failure for every lane plan."""
+    fallback = make_fallback(
+        "mpc", _mission(LAYOUTS[0]), traffic="nominal", deadline=10.0, max_iterations=0
+    )
+    result = fallback.solve(_start(fallback.mission))
+    assert result.status == "emergency"
+    assert result.cause is not None and result.cause.startswith("solver failed")
+
+
+def test_a_rejected_checkpoint_bypass_is_planned_back_toward_the_checkpoint_lane():
+    """In lane 1 short of checkpoint A (lane 0, 200–260 m), the best plan turns left now."""
+    mission = _mission(next(p for p in LAYOUTS if p.stem == "adjacent_early"))
+    fallback = make_fallback("mpc", mission, traffic="nominal", deadline=10.0)
+    inp = dataclasses.replace(_start(mission), x=190.0, time=9.0, fuel=0.01)
+    result = fallback.solve(inp)
+    assert result.status == "ok", result.cause
+    assert result.command.target_lane == 0
+    assert result.predicted is not None and result.predicted.shape == (fallback.settings.horizon, 5)
+
+
+def test_lane_plans_change_one_lane_at_most_and_start_in_the_ego_lane():
+    mission = _mission(LAYOUTS[0])
+    lanes = MissionLanes(mission, lookahead=3.0)
+    for lane in range(mission.road.lanes):
+        for desired in range(mission.road.lanes):
+            for plan in lanes.candidates(lane, desired, later=5):
+                assert isinstance(plan, LanePlan)
+                assert plan.start == lane
+                assert abs(plan.target - lane) <= 1
+                assert 0 <= plan.target < mission.road.lanes
