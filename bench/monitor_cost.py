@@ -9,8 +9,8 @@ decision instant is kept with the planner's command. Each state is then judged
 `--repeat` times by the compiled monitor (`"rtaa"`, CasADi kernel built with the
 C compiler) and by `rtaa.monitor.numpy_reference` in the same run. Two times
 per decision: the decision proper (prediction, S_p, S_m: `Decision.elapsed`)
-and the whole `decide` call, which also builds the Decision and, on a
-rejection, runs the fallback. `--traffic` picks the traffic model (the sound
+and the whole `decide` call, which also builds the Decision (the monitor only
+judges: the fallback runs in the assurance loop, `bench/fallback_cost.py`). `--traffic` picks the traffic model (the sound
 default rejects nearly every command in traffic, so S_m is rarely reached;
 "nominal" accepts most and so checks S_m along all H successors).
 `--breakdown` also times the kernel's parts. Target (decision proper): median
@@ -128,7 +128,7 @@ def main() -> None:
     print(f"spec {args.spec}, traffic model {args.traffic}, {args.states} decision states "
           f"× {args.repeat}, load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("µs per decision: proper = prediction + S_p + S_m; decide = the whole call "
-          "(with the fallback on rejections)")
+          "(the Decision built too)")
     print(f"{'H':>2} {'veh':>4} | {'rtaa med':>8} {'p99':>6} {'decide med':>10} {'p99':>6} | "
           f"{'numpy med':>9} {'p99':>7} | {'ratio':>5} | {'reject':>6}")
     for vehicles in args.vehicles:

@@ -27,7 +27,7 @@ import numpy as np
 
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import TrafficBounds, traffic_bounds
-from rtaa.model.state import MonitorInput
+from rtaa.model.state import MonitorInput, input_is_finite, physical_state_is_finite
 from rtaa.registry import Registry
 from rtaa.spec.mission import Mission
 
@@ -117,24 +117,3 @@ def make_fallback(
     vehicles with `traffic` (a `TrafficBounds`, a name of `TRAFFIC_MODELS`, or None for
     the default)."""
     return FALLBACKS.lookup(name)(mission, traffic, **options)
-
-
-def physical_state_is_finite(inp: MonitorInput) -> bool:
-    """True when the ego's state, its held command and every other vehicle are finite numbers."""
-    ego = (inp.x, inp.y, inp.heading, inp.speed, inp.target_speed)
-    if not all(math.isfinite(value) for value in ego):
-        return False
-    others = inp.others
-    if others.table is not None:  # the five arrays as one block
-        return bool(np.isfinite(others.table).all())
-    arrays = (others.x, others.y, others.vx, others.speed, others.heading)
-    return all(bool(np.all(np.isfinite(values))) for values in arrays)
-
-
-def input_is_finite(inp: MonitorInput) -> bool:
-    """True when the physical state and the mission progress (time, fuel) are finite.
-
-    The fail-safe rule of every monitor: any non-finite number is a reason to
-    reject, whether or not the monitor reads that field.
-    """
-    return math.isfinite(inp.time) and math.isfinite(inp.fuel) and physical_state_is_finite(inp)

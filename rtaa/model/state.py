@@ -8,13 +8,14 @@ positions in m, speeds in m/s, headings in rad, time in s, fuel in L.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["MonitorInput", "OtherVehicles"]
+__all__ = ["MonitorInput", "OtherVehicles", "input_is_finite", "physical_state_is_finite"]
 
 
 _TABLE_ROWS = ("x", "y", "vx", "speed", "heading")
@@ -105,3 +106,24 @@ class MonitorInput:
     def ego_array(self) -> np.ndarray:
         """The ego as ``[x, y, heading, speed]``."""
         return np.array([self.x, self.y, self.heading, self.speed])
+
+
+def physical_state_is_finite(inp: MonitorInput) -> bool:
+    """True when the ego's state, its held command and every other vehicle are finite numbers."""
+    ego = (inp.x, inp.y, inp.heading, inp.speed, inp.target_speed)
+    if not all(math.isfinite(value) for value in ego):
+        return False
+    others = inp.others
+    if others.table is not None:  # the five arrays as one block
+        return bool(np.isfinite(others.table).all())
+    arrays = (others.x, others.y, others.vx, others.speed, others.heading)
+    return all(bool(np.all(np.isfinite(values))) for values in arrays)
+
+
+def input_is_finite(inp: MonitorInput) -> bool:
+    """True when the physical state and the mission progress (time, fuel) are finite.
+
+    The fail-safe rule of every monitor and fallback: any non-finite number is a
+    reason to reject, whether or not the reader uses that field.
+    """
+    return math.isfinite(inp.time) and math.isfinite(inp.fuel) and physical_state_is_finite(inp)

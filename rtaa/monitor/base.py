@@ -4,6 +4,13 @@ A monitor judges a nominal command u_nom at (x_t, z_t) *before* it executes:
 ``decide(inp, u_nom) -> Decision``. Every monitor of the benchmark — the
 successor-safe monitor and each baseline — implements it, so a campaign swaps
 them by name (`make_monitor`), never by an if/elif chain.
+
+A monitor only judges. What runs after a rejection is the assurance loop's
+business (`rtaa.assurance`): it runs the fallback and, with a monitor that
+predicts, checks the fallback's plan with the same S_p ∩ S_m
+(`Monitor.check_plan`) before it executes. The one exception is a monitor that
+corrects the command itself (ORCA's adjusted velocity): its
+`Decision.replacement` runs instead of a fallback.
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from rtaa.model.command import Command
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput
 from rtaa.registry import Registry
 from rtaa.spec.mission import Mission
@@ -55,16 +62,17 @@ class Decision:
 
     accepted: bool
     """True iff u_nom is admissible (executed as is)."""
-    command: Command
-    """The command to execute: u_nom when accepted, else the fallback's."""
     nominal: Command
-    """u_nom, as judged."""
+    """u_nom (or a plan's first command), as judged."""
     violation: Violation | None = None
     """The first violated predicate (None when accepted)."""
     successors: np.ndarray | None = None
     """Predicted ego successors (H, state) under u_nom, when the monitor predicts."""
     elapsed: float = 0.0
     """Seconds the decision took (prediction and checks, not the fallback)."""
+    replacement: Command | None = None
+    """A rejecting monitor's own correction of u_nom (ORCA's adjusted command), run
+    instead of the fallback; None for monitors that only judge."""
 
     @property
     def reason(self) -> str:
@@ -83,7 +91,13 @@ class Monitor(ABC):
 
     @abstractmethod
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
-        """Accept u_nom, or reject it and give the command to run instead."""
+        """Accept u_nom, or reject it with the reason (a monitor only judges)."""
+
+    def check_plan(self, inp: MonitorInput, plan: CommandPlan) -> Decision | None:
+        """Judge a fallback's plan with this monitor's own admissible sets: the
+        `Decision` of executing `plan` from `inp`, or None when this monitor does
+        not predict (the assurance loop then runs the plan unverified)."""
+        return None
 
     def reset(self) -> None:  # noqa: B027 - stateless monitors need no reset
         """Forget everything about the previous episode."""

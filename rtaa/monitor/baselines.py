@@ -5,8 +5,7 @@ time, fuel) except to refuse non-finite numbers, so neither can detect a
 mission fault: that is the point of comparing with them.
 
 Simplex (Seto et al. 1998; the driving variant of Chen et al. 2022) switches
-between the planner (the advanced controller) and a safety controller (here
-the registered fallback, by default the paper's ``"conservative"`` one) on the
+between the planner (the advanced controller) and a safety controller on the
 platform-safety margins of the *current* state — gap, TTC and road margin, as
 S_p defines them — never on a prediction. With l the mission's S_p limit:
 
@@ -22,6 +21,10 @@ Defaults (`SimplexThresholds`): switching at gap < l + 2 m, TTC < l + 1 s,
 road margin < l + 0.25 m; recovery at gap ≥ l + 5 m, TTC ≥ l + 2 s, road
 margin ≥ l + 0.4 m (a lane-centred 2 m wide vehicle in an edge lane of a 4 m
 lane has 1 m); dwell 2 s.
+
+The monitor only judges: it rejects while in safety mode, and the assurance
+loop (`rtaa.assurance`) then runs the mission's fallback as the safety
+controller. It does not predict, so it does not check the fallback's plans.
 """
 
 from __future__ import annotations
@@ -32,10 +35,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Literal
 
-from rtaa.fallback import input_is_finite, make_fallback
 from rtaa.model.command import Command
 from rtaa.model.reachable import ReachableSets
-from rtaa.model.state import MonitorInput
+from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, platform_values
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.spec.mission import Mission
@@ -69,7 +71,7 @@ class NoAssurance(Monitor):
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         """Accept u_nom."""
-        return Decision(accepted=True, command=u_nom, nominal=u_nom)
+        return Decision(accepted=True, nominal=u_nom)
 
 
 @dataclass(frozen=True)
@@ -117,15 +119,14 @@ class SimplexThresholds:
 class SimplexMonitor(Monitor):
     """Simplex platform RTA: planner or safety controller, switched on current S_p margins.
 
-    Options (keyword arguments of `make_monitor`): `fallback`, the registered
-    fallback used as safety controller, and the fields of `SimplexThresholds`.
+    Options (keyword arguments of `make_monitor`): the fields of `SimplexThresholds`.
+    While the safety controller is in control, every command is rejected (the
+    assurance loop runs the fallback).
     """
 
-    def __init__(self, mission: Mission, fallback: str = "conservative", **thresholds: float):
+    def __init__(self, mission: Mission, **thresholds: float):
         super().__init__(mission)
         self.thresholds = SimplexThresholds(**thresholds)
-        self.fallback = make_fallback(fallback, mission)
-        """The safety controller."""
         self.dwell_decisions = math.ceil(self.thresholds.dwell / mission.monitor.step - 1e-9) + 1
         """Consecutive decisions inside the recovery envelope that return control."""
         self._mode: Literal["planner", "safety"] = "planner"
@@ -139,10 +140,10 @@ class SimplexMonitor(Monitor):
     def reset(self) -> None:
         """Start the next episode with the planner in control."""
         self._mode, self._recovered = "planner", 0
-        self.fallback.reset()
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
-        """Accept u_nom while the planner is in control, else run the safety controller."""
+        """Accept u_nom while the planner is in control; reject it while the safety
+        controller is."""
         start = time.perf_counter()
         if not (input_is_finite(inp) and u_nom.is_finite()):
             self._mode, self._recovered = "safety", 0
@@ -151,7 +152,7 @@ class SimplexMonitor(Monitor):
         if self._mode == "planner":
             broken = _first_below(margins, self.thresholds.switching)
             if broken is None:
-                return Decision(True, u_nom, u_nom, elapsed=time.perf_counter() - start)
+                return Decision(True, u_nom, elapsed=time.perf_counter() - start)
             self._mode, self._recovered = "safety", 0
             return self._reject(inp, u_nom, broken, start)
         unrecovered = _first_below(margins, self.thresholds.recovery)
@@ -161,16 +162,14 @@ class SimplexMonitor(Monitor):
         self._recovered += 1
         if self._recovered >= self.dwell_decisions:
             self._mode, self._recovered = "planner", 0
-            return Decision(True, u_nom, u_nom, elapsed=time.perf_counter() - start)
+            return Decision(True, u_nom, elapsed=time.perf_counter() - start)
         remaining = (self.dwell_decisions - self._recovered) * self.mission.monitor.step
         return self._reject(inp, u_nom, Violation("dwell", "S_p", 0, -remaining), start)
 
     def _reject(
         self, inp: MonitorInput, u_nom: Command, violation: Violation, start: float
     ) -> Decision:
-        elapsed = time.perf_counter() - start
-        command = self.fallback.command(inp)
-        return Decision(False, command, u_nom, violation=violation, elapsed=elapsed)
+        return Decision(False, u_nom, violation=violation, elapsed=time.perf_counter() - start)
 
 
 def _first_below(margins: dict[str, float], threshold: Callable[[str], float]) -> Violation | None:

@@ -1,17 +1,21 @@
 """The successor-safe monitor's hot path: one compiled CasADi Function on buffers.
 
-`AdmissibilityKernel` evaluates, for one command held over the horizon:
+`AdmissibilityKernel` evaluates, for a command per simulation frame over the
+horizon (a command held over the horizon is that command repeated; a fallback's
+`CommandPlan` gives its own rows, `CommandPlan.per_frame`):
 
 1. every simulation frame of the ego's prediction — the shared model's `frame`
    Function (`rtaa.model.VehicleModel`) accumulated over F frames per period,
-   each period toward the lane the world executes (at most one lane from the
-   lane it starts in, as `VehicleModel.step`), so the decision-instant
-   successors x̂_{t+k} are its frames kF − 1;
+   each frame toward the lane the world executes (its command's lane, at most
+   one lane from the lane the *period* starts in, as `VehicleModel.step` and
+   the world's `executable_lane` take it), so the decision-instant successors
+   x̂_{t+k} are its frames kF − 1;
 2. S_p at each successor against the other vehicles' reachable sets, for all
    vehicles and all k at once: the worst-case gap, TTC and road margin, and
    the first k with a violated predicate (the same definitions as
    `rtaa.monitor.admissible` / `rtaa.model.reachable`, which the tests hold
-   this to);
+   this to); TTC also counts the band of the lane driven toward at the
+   period's last frame;
 3. for each region atom of the mission (``at`` checkpoint / goal, ``in``
    restricted region), the first frame strictly between two successors at
    which the ego enters it. Stepping the automaton at decision instants alone
@@ -219,26 +223,28 @@ def _entries(frames_per_step: int, regions: int) -> ca.Function:
 
 
 def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Function:
-    """The kernel Function: (ego[5], command[2], others[slots×5], params) →
+    """The kernel Function: (ego[5], commands[2×HF], others[slots×5], params) →
     (frames[5×HF], steps[5×H], events[regions×H], summary[3])."""
     cfg = model.config
     frames_per_step, dt = cfg.frames_per_step, cfg.frame_dt
     n_frames = horizon * frames_per_step
     ego = ca.MX.sym("ego", 5)
-    command = ca.MX.sym("command", 2)
+    commands = ca.MX.sym("commands", 2, n_frames)
     others = ca.MX.sym("others", slots, 5)
     params = ca.MX.sym("params", _SCALARS + _REGION * regions)
     scalars = params[:_SCALARS]
 
     # 1. Every frame of the prediction, from the shared model's frame Function;
-    # each period drives toward the lane the world executes (one lane at most).
+    # each frame drives toward the lane the world executes: its command's lane, at
+    # most one lane from the lane the period starts in.
     period = model.frame.mapaccum("period", frames_per_step)
     state, blocks, held_lanes = ego, [], []
-    for _ in range(horizon):
-        lane = _executable_lane(state[1], command[0], cfg)
-        block = period(state, ca.repmat(ca.vertcat(lane, command[1]), 1, frames_per_step))[0]
+    for k in range(horizon):
+        columns = commands[:, k * frames_per_step : (k + 1) * frames_per_step]
+        lanes = _executable_lane(state[1], columns[0, :], cfg)
+        block = period(state, ca.vertcat(lanes, columns[1, :]))[0]
         blocks.append(block)
-        held_lanes.append(lane)
+        held_lanes.append(lanes[frames_per_step - 1])
         state = block[:, frames_per_step - 1]
     frames = ca.horzcat(*blocks)
     instants = frames[:, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
@@ -263,13 +269,13 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
 
     # 4. NaN/inf anywhere in ego, command or others makes the sum non-finite (CasADi
     # would simplify 0·sum to 0, so the caller tests the sum itself).
-    checksum = ca.sum1(ego) + ca.sum1(command) + ca.sum1(ca.sum2(others))
+    checksum = ca.sum1(ego) + ca.sum2(ca.sum1(commands)) + ca.sum1(ca.sum2(others))
     steps = ca.vertcat(values[:4, :], earliest)
     summary = ca.vertcat(first_k, first_code, checksum)
     name = f"admissibility_{horizon}_{slots}_{regions}"
     return ca.Function(
-        name, [ego, command, others, params], [frames, steps, events, summary],
-        ["ego", "command", "others", "params"], ["frames", "steps", "events", "summary"],
+        name, [ego, commands, others, params], [frames, steps, events, summary],
+        ["ego", "commands", "others", "params"], ["frames", "steps", "events", "summary"],
     )
 
 
@@ -278,11 +284,12 @@ def _blocks(count: int, block: int) -> int:
 
 
 class AdmissibilityKernel:
-    """Prediction and S_p of one command over H successors, on preallocated buffers.
+    """Prediction and S_p of per-frame commands over H successors, on preallocated buffers.
 
-    `load` copies an input and a command into the buffers, `evaluate` runs the
-    compiled Function; the results are views of the output buffers (`frames`,
-    `successors`, `steps`, `events`, `summary`), overwritten by the next call.
+    `load` copies an input and a held command into the buffers (`load_plan`: a
+    command per frame), `evaluate` runs the compiled Function; the results are
+    views of the output buffers (`frames`, `successors`, `steps`, `events`,
+    `summary`), overwritten by the next call.
     """
 
     def __init__(
@@ -311,13 +318,15 @@ class AdmissibilityKernel:
             jit,
         )
         """The (compiled) `casadi.Function`."""
+        n_frames = horizon * self.frames_per_step
         self._ego = np.zeros(5)
-        self._command = np.zeros(2)
+        # (H·F, 2) in C order is CasADi's 2×HF matrix: frame j's command in column j.
+        self._commands = np.zeros((n_frames, 2))
+        self._lanes, self._speeds = self._commands[:, 0], self._commands[:, 1]
         self._others = np.zeros((5, self.slots))
         self._others[0, :] = _PARKED
         self._loaded = 0
         self._params = self._parameters(bounds or TrafficBounds(), regions)
-        n_frames = horizon * self.frames_per_step
         self.frames = np.zeros((n_frames, 5))
         """Every predicted frame, (H·F, 5) = (x, y, heading, speed, fuel used)."""
         self.successors = self.frames[self.frames_per_step - 1 :: self.frames_per_step]
@@ -332,7 +341,7 @@ class AdmissibilityKernel:
         3 road margin), and the checksum (not finite iff an input is not finite)."""
         self._buffer, self._evaluate = bind_buffers(
             self.function,
-            (self._ego, self._command, self._others, self._params),
+            (self._ego, self._commands, self._others, self._params),
             (self.frames, self.steps, self.events, self.summary),
         )
 
@@ -358,14 +367,25 @@ class AdmissibilityKernel:
         return np.array(scalars + table, dtype=float)
 
     def load(self, inp: MonitorInput, target_lane: float, target_speed: float) -> None:
-        """Copy the ego, the command and the other vehicles of `inp` into the buffers.
+        """Copy the ego, the command (held at every frame) and the other vehicles of
+        `inp` into the buffers.
 
         Raises ValueError when `inp` holds more vehicles than `slots`, or when the
         other vehicles' arrays differ in length.
         """
+        self._lanes.fill(target_lane)
+        self._speeds.fill(target_speed)
+        self._load_world(inp)
+
+    def load_plan(self, inp: MonitorInput, commands: npt.ArrayLike) -> None:
+        """As `load`, with a command per frame: `commands` has shape (H·F, 2), rows
+        (target_lane, target_speed) for frames 0 .. H·F − 1 (`CommandPlan.per_frame`)."""
+        self._commands[:] = commands
+        self._load_world(inp)
+
+    def _load_world(self, inp: MonitorInput) -> None:
         ego = self._ego
         ego[0], ego[1], ego[2], ego[3], ego[4] = inp.x, inp.y, inp.heading, inp.speed, inp.fuel
-        self._command[0], self._command[1] = target_lane, target_speed
         table = inp.others.table
         if table is None:
             raise ValueError("the other vehicles' arrays differ in length")

@@ -19,13 +19,12 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.fallback import Fallback, input_is_finite, make_fallback
 from rtaa.model.command import Command, executable_lane
 from rtaa.model.compiled import model_config
 from rtaa.model.platform import lane_index
 from rtaa.model.reachable import TrafficBounds, reachable_sets, traffic_bounds
 from rtaa.model.reference import reference_frame
-from rtaa.model.state import MonitorInput
+from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.monitor.admissible import (
     PLATFORM_PREDICATES,
     MissionAdmissibility,
@@ -49,7 +48,6 @@ class NumpyReferenceMonitor:
         mission: Mission,
         horizon: int | None = None,
         traffic: TrafficBounds | str | None = None,
-        fallback: Fallback | str = "conservative",
         checks_platform: bool = True,
         checks_mission: bool = True,
     ) -> None:
@@ -61,7 +59,6 @@ class NumpyReferenceMonitor:
         self.config = model_config(mission)
         self.admissibility = MissionAdmissibility(mission)
         self.atoms = region_atoms(mission)
-        self.fallback = make_fallback(fallback, mission) if isinstance(fallback, str) else fallback
 
     def frames(self, inp: MonitorInput, u_nom: Command) -> tuple[Array, list[int]]:
         """Every frame of holding u_nom for H periods, (H·F, 5), and the lane each
@@ -143,8 +140,5 @@ class NumpyReferenceMonitor:
         """The decision `rtaa.monitor.successor` would make, computed in numpy."""
         start = time.perf_counter()
         violation, successors = self.judge(inp, u_nom)
-        elapsed = time.perf_counter() - start
-        if violation is None:
-            return Decision(True, u_nom, u_nom, None, successors, elapsed)
-        return Decision(False, self.fallback.command(inp), u_nom, violation, successors, elapsed)
+        return Decision(violation is None, u_nom, violation, successors, time.perf_counter() - start)
 

@@ -29,7 +29,10 @@ clipped to [0, speed limit]; target lane: the nominal one while ORCA keeps at
 least half of the preferred lateral speed toward it, else the current lane
 unless ORCA's lateral speed clearly (by ≥ `lateral_threshold`) exceeds the one
 that keeps the current lane, toward a neighbour). The command is accepted
-iff the adjustment leaves it unchanged; otherwise the adjustment runs.
+iff the adjustment leaves it unchanged; otherwise the monitor rejects with the
+adjusted command as its `Decision.replacement`, which the assurance loop runs
+(ORCA corrects the command itself; no fallback runs). On non-finite input it
+rejects without a replacement (the loop then runs the emergency law).
 
 The other vehicles (highway-env's IDM/MOBIL) do not run ORCA; the paper's
 reciprocal share (`responsibility` ½) is still the default, and 1 makes the
@@ -45,9 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rtaa.fallback import input_is_finite, make_fallback
 from rtaa.model.command import Command
-from rtaa.model.state import MonitorInput
+from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.model.tracking import TrackingGains
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.spec.mission import Mission
@@ -269,15 +271,12 @@ class OrcaSettings:
 class OrcaMonitor(Monitor):
     """ORCA trajectory-safety adapter: accept u_nom iff ORCA leaves its command unchanged.
 
-    Options (keyword arguments of `make_monitor`): `fallback`, the registered
-    fallback run on non-finite input, and the fields of `OrcaSettings`.
+    Options (keyword arguments of `make_monitor`): the fields of `OrcaSettings`.
     """
 
-    def __init__(self, mission: Mission, fallback: str = "conservative", **settings: float):
+    def __init__(self, mission: Mission, **settings: float):
         super().__init__(mission)
         self.settings = OrcaSettings(**settings)
-        self.fallback = make_fallback(fallback, mission)
-        """What runs when the input itself is unusable."""
         car, limit = mission.vehicle, mission.road.speed_limit
         horizon = self.settings.time_horizon
         self.time_horizon = max(mission.platform.ttc, 2.0) if horizon is None else horizon
@@ -297,8 +296,7 @@ class OrcaMonitor(Monitor):
         start = time.perf_counter()
         if not (input_is_finite(inp) and u_nom.is_finite()):
             violation = Violation("input", "input", 0, -math.inf)
-            elapsed = time.perf_counter() - start
-            return Decision(False, self.fallback.command(inp), u_nom, violation, elapsed=elapsed)
+            return Decision(False, u_nom, violation, elapsed=time.perf_counter() - start)
         preferred = self._preferred_velocity(inp, u_nom)
         planes = self.half_planes(inp)
         scaled = orca_velocity(planes, self._scaled(preferred), self._disc(inp, preferred))[0]
@@ -308,9 +306,11 @@ class OrcaMonitor(Monitor):
             # Undo the round-off of scaling x there and back.
             adjusted = Command(adjusted.target_lane, u_nom.target_speed)
         if adjusted == u_nom:
-            return Decision(True, u_nom, u_nom, elapsed=time.perf_counter() - start)
+            return Decision(True, u_nom, elapsed=time.perf_counter() - start)
         violation = self._violation(planes, preferred, u_nom, adjusted)
-        return Decision(False, adjusted, u_nom, violation, elapsed=time.perf_counter() - start)
+        return Decision(
+            False, u_nom, violation, elapsed=time.perf_counter() - start, replacement=adjusted
+        )
 
     def half_planes(self, inp: MonitorInput) -> list[HalfPlane]:
         """ORCA's half-planes for the ego at `inp` (scaled coordinates), nearest vehicle first."""

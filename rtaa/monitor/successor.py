@@ -3,8 +3,10 @@
 `SuccessorSafeMonitor` (``"rtaa"``) judges u_nom at (x_t, z_t) exactly as
 Algorithm 1 does: for k = 1..H it predicts x̂_{t+k} (u_nom held, as the world
 holds it), updates ẑ_{t+k} by stepping the mission automaton, and rejects at the
-first successor outside S_p ∩ S_m; otherwise it accepts. On rejection it runs
-the fallback (default: the paper's ``"conservative"`` fallback).
+first successor outside S_p ∩ S_m; otherwise it accepts. It only judges: the
+assurance loop (`rtaa.assurance`) runs the fallback on a rejection, and checks
+the fallback's plan with `check_plan` — the same S_p ∩ S_m over the same H
+successors, the plan's commands set frame by frame as the world sets them.
 
 - S_p at x̂_{t+k}: against the other vehicles' reachable sets
   (`rtaa.model.reachable`), worst case (`rtaa.monitor.admissible`).
@@ -39,13 +41,12 @@ from typing import ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.fallback import Fallback, FallbackResult, input_is_finite, make_fallback
-from rtaa.model.command import Command
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.reachable import TrafficBounds, traffic_bounds
-from rtaa.model.state import MonitorInput
+from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel
@@ -62,45 +63,33 @@ def _input_violation(what: str) -> Violation:
 
 
 class _Guarded(Monitor):
-    """What every variant shares: the fail-safe wrapper, the fallback, S_m of the mission."""
+    """What every variant shares: the fail-safe wrapper and S_m of the mission."""
 
-    def __init__(self, mission: Mission, fallback: Fallback | str = "conservative") -> None:
+    def __init__(self, mission: Mission) -> None:
         super().__init__(mission)
-        self.fallback: Fallback = (
-            make_fallback(fallback, mission) if isinstance(fallback, str) else fallback
-        )
-        """What runs when u_nom is rejected."""
-        self.last_fallback: FallbackResult | None = None
-        """The fallback's full result at the last rejection (its controls, status)."""
         self.admissibility = MissionAdmissibility(mission)
         """S_m of the mission: its automaton and feasibility bound."""
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
-        """Accept u_nom, or reject it with its first violation and run the fallback."""
+        """Accept u_nom, or reject it with its first violation."""
+        return self._decision(inp, u_nom, None)
+
+    def _decision(self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None) -> Decision:
+        """The fail-safe wrapper around `_judge`: any error rejects."""
         start = time.perf_counter()
         successors: npt.NDArray[np.float64] | None = None
         try:
-            violation, successors = self._judge(inp, u_nom)
+            violation, successors = self._judge(inp, u_nom, plan)
         except Exception as error:  # fail-safe: an error must never accept
             violation = _input_violation(f"{type(error).__name__}: {error}")
         elapsed = time.perf_counter() - start
-        if violation is None:
-            return Decision(True, u_nom, u_nom, None, successors, elapsed)
-        return Decision(False, self._fallback(inp), u_nom, violation, successors, elapsed)
+        return Decision(violation is None, u_nom, violation, successors, elapsed)
 
     def _judge(
-        self, inp: MonitorInput, u_nom: Command
+        self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None
     ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
+        """The first violation of u_nom (or of `plan`, when given) and the successors."""
         raise NotImplementedError
-
-    def _fallback(self, inp: MonitorInput) -> Command:
-        try:
-            result = self.fallback.solve(inp)
-        except Exception:  # the fallback must always return a command
-            lane = min(max(int(inp.lane), 0), self.mission.road.lanes - 1)
-            result = FallbackResult(Command(lane, 0.0), status="emergency")
-        self.last_fallback = result
-        return result.command
 
     def _mission_state(self, inp: MonitorInput) -> MissionState | Violation:
         state = self.admissibility.state_of(inp)
@@ -110,19 +99,13 @@ class _Guarded(Monitor):
             return _input_violation(what)
         return state
 
-    def reset(self) -> None:
-        """Forget the previous episode (the fallback's too)."""
-        self.fallback.reset()
-        self.last_fallback = None
-
 
 @register_monitor("rtaa")
 class SuccessorSafeMonitor(_Guarded):
     """Algorithm 1: reject u_nom at the first predicted successor outside S_p ∩ S_m.
 
     Options (keyword arguments of `make_monitor`): `horizon` (H, default the
-    mission's `monitor.horizon`), `fallback` (a `Fallback` or a registered name,
-    default ``"conservative"``), `traffic` (`TrafficBounds` of the other
+    mission's `monitor.horizon`), `traffic` (`TrafficBounds` of the other
     vehicles, or a name of `TRAFFIC_MODELS`; default ``"highway-env"``), `jit`
     (compile the hot path with the C compiler, default True), `compiled_sm`
     (check S_m with `MissionKernel`, default True; False steps the Python
@@ -138,12 +121,11 @@ class SuccessorSafeMonitor(_Guarded):
         self,
         mission: Mission,
         horizon: int | None = None,
-        fallback: Fallback | str = "conservative",
         traffic: TrafficBounds | str | None = None,
         jit: bool = True,
         compiled_sm: bool = True,
     ) -> None:
-        super().__init__(mission, fallback)
+        super().__init__(mission)
         horizon = mission.monitor.horizon if horizon is None else horizon
         if not (isinstance(horizon, int) and horizon >= 1):
             raise ValueError(f"monitor horizon must be an integer ≥ 1, found {horizon!r}")
@@ -159,8 +141,14 @@ class SuccessorSafeMonitor(_Guarded):
 
     # --- Algorithm 1 --------------------------------------------------------------
 
+    def check_plan(self, inp: MonitorInput, plan: CommandPlan) -> Decision:
+        """Algorithm 1's S_p ∩ S_m check of executing `plan` from `inp`: the same
+        successors, checks and fail-safe as `decide`, with the plan's commands set
+        frame by frame (past its end, its last command held)."""
+        return self._decision(inp, plan.first, plan)
+
     def _judge(
-        self, inp: MonitorInput, u_nom: Command
+        self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None
     ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
         if not math.isfinite(inp.time + inp.target_speed + u_nom.target_speed):
             return _input_violation("a non-finite time, held or nominal speed"), None
@@ -172,8 +160,14 @@ class SuccessorSafeMonitor(_Guarded):
         kernel = self._kernel_for(len(inp.others))
         # The world clips a command's speed to [0, highway-env's MAX_SPEED]; its lane
         # it executes one lane per period (inside the kernel).
-        speed = min(max(u_nom.target_speed, 0.0), kernel.config.bicycle.max_speed)
-        kernel.load(inp, u_nom.target_lane, speed)
+        max_speed = kernel.config.bicycle.max_speed
+        if plan is None:
+            kernel.load(inp, u_nom.target_lane, min(max(u_nom.target_speed, 0.0), max_speed))
+        else:
+            rows = plan.per_frame(self.horizon * kernel.frames_per_step)
+            # np.clip keeps a NaN, which the checksum then reports.
+            rows[:, 1] = np.clip(rows[:, 1], 0.0, max_speed)
+            kernel.load_plan(inp, rows)
         kernel.evaluate()
         first_k, code, checksum = kernel.summary.tolist()
         if not math.isfinite(checksum):
@@ -300,11 +294,11 @@ class CurrentStateMonitor(_Guarded):
     """Diagnostic variant: check only the current (x_t, z_t) against S_m; no prediction.
 
     It rejects once the mission is already lost or infeasible, whatever the
-    command. Option: `fallback`, as for ``"rtaa"``.
+    command. It does not predict, so it does not check plans (`check_plan` is None).
     """
 
     def _judge(
-        self, inp: MonitorInput, u_nom: Command
+        self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None
     ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
         if not (input_is_finite(inp) and math.isfinite(u_nom.target_lane + u_nom.target_speed)):
             return _input_violation("a non-finite number"), None
