@@ -10,9 +10,10 @@ decision instant is kept with the planner's command. Each state is then judged
 C compiler) and by `rtaa.monitor.numpy_reference` in the same run. Two times
 per decision: the decision proper (prediction, S_p, S_m: `Decision.elapsed`)
 and the whole `decide` call, which also builds the Decision (the monitor only
-judges: the fallback runs in the assurance loop, `bench/fallback_cost.py`). `--traffic` picks the traffic model (the sound
-default rejects nearly every command in traffic, so S_m is rarely reached;
-"nominal" accepts most and so checks S_m along all H successors).
+judges: the fallback runs in the assurance loop, `rtaa.assurance`).
+`--traffic` picks the traffic model (the sound default rejects nearly every
+command in traffic, so S_m is rarely reached; "nominal" accepts most and so
+checks S_m along all H successors).
 `--breakdown` also times the kernel's parts. Target (decision proper): median
 ≤ 20 µs and p99 ≤ 50 µs at H = 4 with 20 vehicles.
 

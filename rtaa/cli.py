@@ -84,12 +84,14 @@ def check(
 ) -> None:
     """Check .mission files: diagnostics and the static feasibility verdict.
 
-    Exits 0 when every file is clean or has warnings only, 1 when any has
-    errors (including an infeasible mission), 2 when a file cannot be read.
+    A 'fallback' block must name a registered fallback. Exits 0 when every file
+    is clean or has warnings only, 1 when any has errors (including an
+    infeasible mission), 2 when a file cannot be read.
     """
     if output_format not in ("text", "json"):
         _usage(f"--format must be 'text' or 'json', not {output_format!r}")
-    results = [check_file(path) for path in files]
+    kinds = _fallback_kinds()
+    results = [check_file(path, kinds) for path in files]
     if output_format == "json":
         objects = [d.to_json() for r in results for d in r.diagnostics]
         typer.echo(json.dumps(objects, indent=2, ensure_ascii=False))
@@ -168,6 +170,15 @@ def run(
         typer.Option("--steps", help="Decision steps [default: until the episode ends, ≤ 60]."),
     ] = None,
     monitor: Annotated[str, typer.Option("--monitor", help="A registered monitor.")] = "none",
+    fallback: Annotated[
+        str | None,
+        typer.Option(
+            "--fallback",
+            help="A registered fallback, run (and verified by the monitor) when the monitor "
+            "rejects [default: the file's 'fallback' block].",
+            show_default=False,
+        ),
+    ] = None,
     horizon: Annotated[
         int | None, typer.Option("--horizon", help="Override the monitor horizon H.")
     ] = None,
@@ -187,17 +198,22 @@ def run(
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
-    """Run one episode: planner, fault injection, monitor; print the verdict.
+    """Run one episode: planner, fault injection, monitor and fallback; print the verdict.
 
-    Exits 0 when the episode ran (whatever its outcome), 1 when the file has
-    errors, 2 for an unreadable file, an unknown schedule or monitor, or bad
-    options.
+    On a rejection the fallback runs once the monitor has checked its plan;
+    otherwise the emergency law brakes in lane. Exits 0 when the episode ran
+    (whatever its outcome), 1 when the file has errors, 2 for an unreadable
+    file, an unknown schedule, monitor or fallback, or bad options.
     """
     # The simulator stack (highway-env, pygame) is imported here, not at the top,
     # so that check, fmt and graph start in a fraction of the time.
     from rtaa.sim import runner as sim
 
-    result = check_file(file)
+    fallbacks = sim.available_fallbacks()
+    if fallback is not None and fallback not in fallbacks:
+        _usage(_unknown("fallback", fallback, fallbacks, "registered"))
+    # --fallback replaces the file's choice, so the file's kind need not be registered.
+    result = check_file(file, _fallback_kinds() if fallback is None else None)
     if result.mission is None or not result.ok:
         typer.echo(render(result.diagnostics, result.source), err=True)
         raise typer.Exit(_exit_code([result]) or EXIT_ERRORS)
@@ -222,13 +238,22 @@ def run(
     settings = sim.RunSettings(
         schedule=None if faults == "none" else faults,
         seed=seed, steps=steps, monitor=monitor, horizon=horizon, traffic=traffic,
+        fallback=fallback,
     )  # fmt: skip
     if video is not None:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless frames
     episode = sim.Episode(mission, settings, render=video is not None)
     outcome = _run_episode(episode, trace, video, quiet)
-    label = f"{mission.name} [faults {faults}, seed {seed}, monitor {monitor}]"
+    kind = fallback or mission.fallback.kind
+    label = f"{mission.name} [faults {faults}, seed {seed}, monitor {monitor}, fallback {kind}]"
     typer.echo(f"{label}: {outcome.verdict()}")
+
+
+def _fallback_kinds() -> list[str]:
+    """The registered fallbacks' names (what a ``fallback`` block may name)."""
+    from rtaa.fallback import FALLBACKS
+
+    return sorted(FALLBACKS)
 
 
 def _unknown(kind: str, name: str, known: Sequence[str], where: str, extra: str = "") -> str:

@@ -5,14 +5,14 @@ episode on a mission and states the value it found when something is off:
 
 * interface — registered under its `name`, buildable from the mission alone
   and by `make_monitor`, documented; every decision a `Decision` that judges
-  u_nom, executes u_nom iff accepted, and otherwise names its violation and
-  executes a finite command on the road;
+  u_nom, names its violation iff it rejects, proposes no replacement when it
+  accepts, and a finite command on the road when it proposes one;
 * determinism — the same episode gives the same decisions on a second
   instance (timings aside);
 * reset — after `reset()` the episode gives the decisions of a fresh instance;
 * fail-safe — with any non-finite number in the input (ego, other vehicles,
-  time, fuel, the command) the monitor rejects and runs a finite command on
-  the road. Monitors in `FAIL_SAFE_EXEMPT` are exempt by definition.
+  time, fuel, the command) the monitor rejects (the assurance loop then runs
+  the emergency law). Monitors in `FAIL_SAFE_EXEMPT` are exempt by definition.
 
 The episode (`scripted_episode`) exercises stateful monitors: a free road,
 a slower leader closing in, the leader pulling away, a lane change.
@@ -107,7 +107,12 @@ def same_decision(a: Decision, b: Decision) -> bool:
     """Equal decisions, timing aside (NaNs count as equal to NaNs)."""
     if a.accepted != b.accepted:
         return False
-    if not (_same_command(a.command, b.command) and _same_command(a.nominal, b.nominal)):
+    if not _same_command(a.nominal, b.nominal):
+        return False
+    if a.replacement is None or b.replacement is None:
+        if (a.replacement is None) != (b.replacement is None):
+            return False
+    elif not _same_command(a.replacement, b.replacement):
         return False
     if a.violation is None or b.violation is None:
         if (a.violation is None) != (b.violation is None):
@@ -135,19 +140,20 @@ def _check_decision(
     if not _same_command(decision.nominal, u_nom):
         raise _fail(name, f"{where}: judged {decision.nominal}, but u_nom was {u_nom}")
     if decision.accepted:
-        if decision.command != u_nom or decision.violation is not None:
-            raise _fail(name, f"{where}: accepted, but executes {decision.command} "
+        if decision.replacement is not None or decision.violation is not None:
+            raise _fail(name, f"{where}: accepted, but replaces it by {decision.replacement} "
                               f"with violation {decision.violation} (u_nom {u_nom})")
         return
     if decision.violation is None:
         raise _fail(name, f"{where}: rejected without naming a violation")
-    _check_safe_command(name, where, decision.command, mission)
+    if decision.replacement is not None:
+        _check_safe_command(name, where, decision.replacement, mission)
 
 
 def _check_safe_command(name: str, where: str, command: Command, mission: Mission) -> None:
     on_road = 0 <= command.target_lane < mission.road.lanes
     if not (command.is_finite() and on_road):
-        raise _fail(name, f"{where}: rejected, but executes {command} (needs a finite target "
+        raise _fail(name, f"{where}: rejected, but proposes {command} (needs a finite target "
                           f"speed and a lane in 0..{mission.road.lanes - 1})")
 
 
@@ -163,8 +169,8 @@ def _run(name: str, monitor: Monitor, mission: Mission) -> list[Decision]:
 def _compare(name: str, what: str, expected: list[Decision], found: list[Decision]) -> None:
     for k, (a, b) in enumerate(zip(expected, found, strict=True)):
         if not same_decision(a, b):
-            raise _fail(name, f"{what}: step {k} gave {b.reason} → {b.command}, "
-                              f"expected {a.reason} → {a.command}")
+            raise _fail(name, f"{what}: step {k} gave {b.reason} → {b.replacement}, "
+                              f"expected {a.reason} → {a.replacement}")
 
 
 def check_monitor(monitor_cls: type[Monitor], mission: Mission) -> None:

@@ -140,5 +140,6 @@ class NumpyReferenceMonitor:
         """The decision `rtaa.monitor.successor` would make, computed in numpy."""
         start = time.perf_counter()
         violation, successors = self.judge(inp, u_nom)
-        return Decision(violation is None, u_nom, violation, successors, time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        return Decision(violation is None, u_nom, violation, successors, elapsed)
 

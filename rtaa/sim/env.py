@@ -10,7 +10,13 @@ checkpoint brushed between two decisions still counts and a restricted entry
 ends the episode at the frame it happens.
 
 Action: ``Box([0, 0], [lanes - 1, 40])`` = (target lane, target speed m/s);
-the lane is rounded and both are clipped. A `Command` is accepted as is.
+the lane is rounded and both are clipped. A `Command` is accepted as is and
+held for the period. A `CommandPlan` (what a planning fallback plans) is
+executed as planned: its command j becomes the ego's target at frame
+j · `frames_per_command` of the period (past its end the last one stays), each
+through the same `CommandAction.act`, whose one-lane clamp (`executable_lane`)
+is taken from the lane the period started in — as the monitor predicts it, so
+a plan moves at most one lane per period, like a held command.
 Observation: see `rtaa.sim.observation`. Reward: progress towards the goal
 (fraction of the start-to-goal distance gained) + 1 on success − 1 on failure.
 ``info``: the `MissionStatus` fields plus the command held, speed and crash flag.
@@ -29,7 +35,7 @@ from highway_env.envs.common.action import ActionType
 from highway_env.envs.common.observation import ObservationType
 from highway_env.vehicle.controller import ControlledVehicle
 
-from rtaa.model.command import Command, executable_lane
+from rtaa.model.command import Command, CommandPlan, executable_lane
 from rtaa.sim import world as _world
 from rtaa.sim.observation import ObservationLayout
 from rtaa.sim.progress import Cause, ProgressTracker
@@ -77,12 +83,14 @@ class CommandAction(ActionType):
         lane_index = int(np.clip(round(lane), 0, self.lanes - 1))
         return Command(lane_index, float(np.clip(speed, 0.0, _world.SPEED_CAP)))
 
-    def act(self, action: Command | np.ndarray) -> None:
-        """Hold the command: set the ego's target lane (at most one lane away,
-        `executable_lane`) and speed."""
+    def act(self, action: Command | np.ndarray, period_lane: int | None = None) -> None:
+        """Hold the command: set the ego's target lane (at most one lane from
+        `period_lane`, the lane the decision period started in, by default the
+        ego's lane now; `executable_lane`) and speed."""
         command = self.to_command(action)
         ego = self.controlled_vehicle
-        lane = executable_lane(command.target_lane, int(ego.lane_index[2]), self.lanes)
+        current = int(ego.lane_index[2]) if period_lane is None else period_lane
+        lane = executable_lane(command.target_lane, current, self.lanes)
         ego.target_lane_index = (*_world.ROAD_NODES, lane)
         ego.target_speed = command.target_speed
 
@@ -204,15 +212,26 @@ class MissionEnv(AbstractEnv):
 
     # --- the frame loop ------------------------------------------------------
 
-    def _simulate(self, action: Command | np.ndarray | None = None) -> None:
-        """Hold the command for one decision period, tracking the mission every frame."""
+    def _simulate(self, action: Command | CommandPlan | np.ndarray | None = None) -> None:
+        """Hold the command (or execute the plan) for one decision period, tracking the
+        mission every frame."""
         if self._tracker.cause is not None:
             return  # the episode is over; nothing moves any more
-        if action is not None:
-            self.action_type.act(action)
+        plan = action if isinstance(action, CommandPlan) else None
+        action_type: CommandAction = self.action_type
+        if plan is not None:
+            for command in plan.commands:  # a non-finite command raises before anything moves
+                action_type.to_command(command)
+        elif action is not None:
+            action_type.act(action)  # type: ignore[arg-type]
         dt = 1.0 / self.config["simulation_frequency"]
         ego = self.vehicle
-        for _ in range(int(self.config["frames_per_decision"])):
+        period_lane = int(ego.lane_index[2])
+        for frame in range(int(self.config["frames_per_decision"])):
+            if plan is not None and frame % plan.frames_per_command == 0:
+                index = frame // plan.frames_per_command
+                if index < len(plan.commands):
+                    action_type.act(plan.commands[index], period_lane)
             speed = ego.speed
             self.road.act()
             self.road.step(dt)

@@ -1,9 +1,11 @@
 """One episode: world + planner + fault injection + optional monitor → trace records.
 
 The pipeline of a decision is the paper's: the planner turns the world state
-into u_nom; `FaultInjector` may corrupt it; `MonitorShield` asks the monitor
-and executes its decision (u_nom, or the fallback's command); the world holds
-that command for one decision period. Both stages are gymnasium wrappers
+into u_nom; `FaultInjector` may corrupt it; `MonitorShield` runs it through the
+assurance loop (`rtaa.assurance`: the monitor judges, on a rejection the
+fallback plans and the monitor verifies the plan, or the emergency law brakes)
+and executes what the loop chose — a command held for one decision period, or
+a fallback's plan executed as planned. Both stages are gymnasium wrappers
 around `MissionEnv`, each changing only the command, so an `Episode` only
 plans and steps. Used by ``rtaa run`` and by the benches.
 """
@@ -19,11 +21,13 @@ from typing import Any, cast
 import gymnasium
 import numpy as np
 
-from rtaa.model.command import Command
+from rtaa.assurance import AssuranceLoop, AssuredStep
+from rtaa.fallback import FALLBACKS, Fallback, make_fallback
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
-from rtaa.monitor.base import Decision, Monitor, make_monitor, registered
+from rtaa.monitor.base import Monitor, make_monitor, registered
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS
@@ -36,6 +40,7 @@ __all__ = [
     "EpisodeResult",
     "MonitorShield",
     "RunSettings",
+    "available_fallbacks",
     "available_monitors",
     "run_episode",
 ]
@@ -43,9 +48,15 @@ __all__ = [
 DEFAULT_STEPS = 60
 """Decision steps of an episode when none are given (it may end earlier)."""
 
+
 def available_monitors() -> tuple[str, ...]:
     """Names of every registered monitor, the shipped ones included."""
     return tuple(sorted(registered()))
+
+
+def available_fallbacks() -> tuple[str, ...]:
+    """Names of every registered fallback, the shipped ones included."""
+    return tuple(sorted(FALLBACKS))
 
 
 def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
@@ -55,31 +66,43 @@ def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
 
 
 class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
-    """Runs each command past `monitor` and executes its decision; ``info["decision"]``."""
+    """Runs each command through the assurance `loop` and executes what it chose;
+    ``info["assurance"]`` is the `AssuredStep`, ``info["decision"]`` its `Decision`."""
 
-    def __init__(self, env: gymnasium.Env[Any, Any], monitor: Monitor) -> None:
-        gymnasium.utils.RecordConstructorArgs.__init__(self, monitor=monitor.name)
+    def __init__(self, env: gymnasium.Env[Any, Any], loop: AssuranceLoop) -> None:
+        gymnasium.utils.RecordConstructorArgs.__init__(
+            self, monitor=loop.monitor.name, fallback=loop.fallback.name
+        )
         gymnasium.ActionWrapper.__init__(self, env)
-        self.monitor = monitor
-        self.last: Decision | None = None
-        """The decision of the last step."""
+        self.loop = loop
+        """The monitor and fallback, composed."""
+        self.last: AssuredStep | None = None
+        """The loop's step at the last decision."""
+
+    @property
+    def monitor(self) -> Monitor:
+        """The loop's monitor."""
+        return self.loop.monitor
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
-        """Reset the env and the monitor."""
-        self.monitor.reset()
+        """Reset the env and the loop (monitor and fallback)."""
+        self.loop.reset()
         self.last = None
         return self.env.reset(seed=seed, options=options)
 
-    def action(self, action: Any) -> Command:
-        """The command the monitor lets through (or its fallback's)."""
+    def action(self, action: Any) -> Command | CommandPlan:
+        """What the loop lets run: the command, a replacement, a verified fallback
+        plan or the emergency law's command."""
         command = self.env.unwrapped.action_type.to_command(action)  # type: ignore[attr-defined]
-        self.last = self.monitor.decide(_world_state(self.env), command)
-        return self.last.command
+        self.last = self.loop.step(_world_state(self.env), command)
+        return self.last.executed
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
-        """Step with the decided command; ``info["decision"]`` is the `Decision`."""
+        """Step with what the loop chose; ``info["assurance"]`` and ``info["decision"]``."""
         obs, reward, terminated, truncated, info = super().step(action)
-        info["decision"] = self.last
+        assert self.last is not None  # set by action()
+        info["assurance"] = self.last
+        info["decision"] = self.last.decision
         return obs, reward, terminated, truncated, info
 
 
@@ -103,7 +126,11 @@ class RunSettings:
     """Randomized fault onset, s after the activation formula first holds; None: at once."""
     traffic: str | None = None
     """Traffic model of predicting monitors (`rtaa.model.reachable.TRAFFIC_MODELS`);
-    None: the monitor's default (sound reachable sets)."""
+    None: the monitor's default (sound reachable sets). The fallback predicts with
+    the monitor's model."""
+    fallback: str | None = None
+    """A registered fallback's name (`rtaa.fallback.FALLBACKS`); None: the mission's
+    ``fallback`` block (`Mission.fallback.kind`)."""
 
     def __post_init__(self) -> None:
         if self.steps is not None and self.steps < 1:
@@ -141,6 +168,12 @@ class EpisodeResult:
         return sum(r.fallback for r in self.records)
 
     @property
+    def emergencies(self) -> int:
+        """Decisions where the emergency law ran (the fallback failed, overran its
+        deadline, or its plan did not pass the monitor's check)."""
+        return sum(r.emergency for r in self.records)
+
+    @property
     def fault_steps(self) -> int:
         """Decisions with at least one fault active."""
         return sum(bool(r.faults) for r in self.records)
@@ -160,7 +193,8 @@ class EpisodeResult:
             outcome = f"FAILED ({self.cause}) after {self.steps} steps"
         return (
             f"{outcome}; rejections {self.rejections}, fallbacks {self.fallbacks}, "
-            f"fault-active steps {self.fault_steps}, detections {self.detections}"
+            f"emergencies {self.emergencies}, fault-active steps {self.fault_steps}, "
+            f"detections {self.detections}"
         )
 
 
@@ -168,12 +202,15 @@ class Episode:
     """The wrapped world, its planner and its monitor for one run of a mission."""
 
     def __init__(self, mission: Mission, settings: RunSettings, *, render: bool = False) -> None:
-        """Raises KeyError for an unknown schedule, monitor or planner name."""
+        """Raises KeyError for an unknown schedule, monitor, fallback or planner name."""
         self.mission = mission
         self.settings = settings
         self.world = MissionEnv(mission, render_mode="rgb_array" if render else None)
         env: gymnasium.Env[Any, Any] = self.world
-        env = MonitorShield(env, self._monitor())
+        monitor = self._monitor()
+        self.loop = AssuranceLoop(monitor, self._fallback(monitor))
+        """The monitor and the fallback, composed (Algorithm 1)."""
+        env = MonitorShield(env, self.loop)
         self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
         self.planner = PLANNERS[settings.planner](mission)
         self.limit = settings.steps if settings.steps is not None else DEFAULT_STEPS
@@ -189,6 +226,13 @@ class Episode:
         if traffic is not None and "traffic" in inspect.signature(registered()[name]).parameters:
             return make_monitor(name, mission, traffic=traffic)
         return make_monitor(name, mission)
+
+    def _fallback(self, monitor: Monitor) -> Fallback:
+        """The settings' fallback, else the mission's, predicting the other vehicles as
+        the monitor does (its traffic model, when it has one)."""
+        kind = self.settings.fallback or self.mission.fallback.kind
+        traffic = getattr(monitor, "traffic", None) or self.settings.traffic
+        return make_fallback(kind, self.mission, traffic=traffic)
 
     def render(self) -> np.ndarray:
         """The current frame (needs ``render=True``)."""
@@ -231,7 +275,8 @@ class Episode:
         )  # fmt: skip
         _, _, _, _, info = self.env.step(nominal)
         fault: FaultStep = info["fault"]
-        decision: Decision = info["decision"]
+        assured: AssuredStep = info["assurance"]
+        decision = assured.decision
         return StepRecord(
             step=step,
             time=state.time,
@@ -240,7 +285,8 @@ class Episode:
             faults=fault.active,
             faulty=fault.faulty,
             decision=decision,
-            executed=decision.command,
+            executed=assured.command,
+            assurance=assured,
             gap=float(margins.gap[0]),
             ttc=float(margins.ttc[0]),
             road_margin=float(margins.road_margin[0]),

@@ -5,8 +5,23 @@ platform margins), the three commands of the pipeline (the planner's nominal
 command, the command after fault injection, the command executed after the
 monitor), the monitor's decision, and the mission progress once the command
 has been held. Infinite values (no vehicle ahead: TTC; no vehicle at all: gap)
-are written as ``null`` so every line is strict JSON. Nothing time-dependent
-(wall-clock timings) is written, so a run is byte-for-byte reproducible.
+are written as ``null`` so every line is strict JSON.
+
+Every line carries ``"emergency"`` (the emergency law ran), and a line of a
+rejection a ``"fallback"`` object: what the assurance loop did about it
+(`rtaa.assurance.AssuredStep`) — the fallback's registered ``kind``
+("replacement" when the monitor's own correction ran), ``status`` ("ok" or
+"emergency"), ``cause`` (why the emergency law ran), ``solve_ms``,
+``iterations``, ``cost``, ``verified`` (the plan passed the monitor's
+S_p ∩ S_m check: true / false / null when not checked), ``plan`` (the executed
+plan's [lane, speed] per step, null when a command was held) and
+``successors`` (the verification's predicted successors [x, y, speed] under
+the executed plan, null when not verified).
+
+Reproducibility. ``solve_ms`` is a wall-clock time, so two runs of the same
+episode differ in it; everything else is byte-for-byte reproducible.
+`TIMING_KEYS` names the timing keys, and `without_timings` removes them from a
+line: traces are compared (the determinism tests do) without them.
 """
 
 from __future__ import annotations
@@ -18,10 +33,23 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-from rtaa.model.command import Command
+from rtaa.assurance import AssuredStep
+from rtaa.model.command import Command, CommandPlan
 from rtaa.monitor.base import Decision
 
-__all__ = ["StepRecord", "TraceWriter"]
+__all__ = ["TIMING_KEYS", "StepRecord", "TraceWriter", "without_timings"]
+
+TIMING_KEYS = frozenset({"solve_ms"})
+"""Keys of a trace line (at any depth) whose values are wall-clock timings."""
+
+
+def without_timings(line: Any) -> Any:
+    """A trace line (or any JSON value) with every `TIMING_KEYS` entry removed."""
+    if isinstance(line, dict):
+        return {k: without_timings(v) for k, v in line.items() if k not in TIMING_KEYS}
+    if isinstance(line, list):
+        return [without_timings(v) for v in line]
+    return line
 
 
 def _number(value: float) -> float | None:
@@ -64,6 +92,8 @@ class StepRecord:
     """Mission components rejecting once the command was held."""
     cause: str | None
     """Why the episode ended during this step; None: it goes on."""
+    assurance: AssuredStep | None = None
+    """What the assurance loop did at this decision; None when no loop ran."""
 
     @property
     def rejected(self) -> bool:
@@ -74,6 +104,11 @@ class StepRecord:
     def fallback(self) -> bool:
         """A fallback command was executed instead of the judged one."""
         return self.rejected and self.executed != self.faulty
+
+    @property
+    def emergency(self) -> bool:
+        """The emergency law ran at this decision."""
+        return self.assurance is not None and self.assurance.emergency
 
     def to_json(self) -> dict[str, Any]:
         """The trace line's object (strict JSON: no NaN or infinity)."""
@@ -90,7 +125,7 @@ class StepRecord:
                 "k": None if v is None else v.step,
                 "margin": None if v is None else _number(v.margin),
             }
-        return {
+        line = {
             "step": self.step,
             "time": self.time,
             "ego": {"x": x, "y": y, "heading": heading, "speed": speed, "lane": lane},
@@ -109,7 +144,35 @@ class StepRecord:
                 "ttc": _number(self.ttc),
                 "road_margin": _number(self.road_margin),
             },
+            "emergency": self.emergency,
         }
+        if self.rejected and self.assurance is not None:
+            line["fallback"] = _fallback(self.assurance)
+        return line
+
+
+def _fallback(step: AssuredStep) -> dict[str, Any]:
+    """The ``"fallback"`` object of a rejection's line."""
+    result = step.fallback
+    executed = step.executed
+    plan = None
+    if isinstance(executed, CommandPlan):
+        plan = [[c.target_lane, _number(c.target_speed)] for c in executed.commands]
+    successors = None
+    if step.verified and step.verification is not None and step.verification.successors is not None:
+        rows = step.verification.successors[:, [0, 1, 3]].tolist()
+        successors = [[_number(v) for v in row] for row in rows]
+    return {
+        "kind": "replacement" if step.source == "replacement" else step.kind,
+        "status": "emergency" if step.emergency else "ok",
+        "cause": step.cause,
+        "solve_ms": None if math.isnan(step.solve_time) else step.solve_time * 1e3,
+        "iterations": None if result is None else result.iterations,
+        "cost": None if result is None else _number(result.cost),
+        "verified": step.verified,
+        "plan": plan,
+        "successors": successors,
+    }
 
 
 class TraceWriter:

@@ -9,6 +9,7 @@ form for programs: it returns a `Mission` or raises `SpecError`.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,23 +43,35 @@ class CheckResult:
         return not any(d.code.startswith("E-") for d in self.diagnostics)
 
 
-def check_text(text: str, file: str = "<string>") -> CheckResult:
-    """Parse, check, compile and analyse `text`; never raises for bad input."""
+def check_text(
+    text: str,
+    file: str = "<string>",
+    fallback_kinds: Collection[str] | None = FALLBACK_KINDS,
+) -> CheckResult:
+    """Parse, check, compile and analyse `text`; never raises for bad input.
+
+    `fallback_kinds` are the fallbacks the ``fallback`` block may name (another is
+    an ``E-UNKNOWN``); the default is the shipped ones, a caller that sees the
+    registry passes its names, and None accepts any name (a caller that chooses
+    the fallback itself, as ``rtaa run --fallback`` does).
+    """
     try:
         tree = parse_text(text, file)
     except SpecError as err:
         return CheckResult(file, text, err.diagnostics)
-    mission, diagnostics, spans = compile_ast(tree, file)
+    mission, diagnostics, spans = compile_ast(tree, file, fallback_kinds)
     return CheckResult(file, text, tuple(diagnostics), mission, spans)
 
 
-def check_file(path: str | Path) -> CheckResult:
+def check_file(
+    path: str | Path, fallback_kinds: Collection[str] | None = FALLBACK_KINDS
+) -> CheckResult:
     """`check_text` on a file; unreadable files give an ``E-IO`` diagnostic."""
     try:
         text = read_source(path)
     except SpecError as err:
         return CheckResult(str(path), None, err.diagnostics)
-    return check_text(text, str(path))
+    return check_text(text, str(path), fallback_kinds)
 
 
 def load_mission(path: str | Path) -> m.Mission:
@@ -71,10 +84,11 @@ def load_mission(path: str | Path) -> m.Mission:
 
 
 def compile_ast(
-    tree: ast.SpecFile, file: str
+    tree: ast.SpecFile, file: str, fallback_kinds: Collection[str] | None = FALLBACK_KINDS
 ) -> tuple[m.Mission | None, list[Diagnostic], dict[str, ast.Span]]:
-    """Check and compile a parsed file: (mission or None, diagnostics, spans)."""
-    compiler = _MissionCompiler(Checker(file))
+    """Check and compile a parsed file: (mission or None, diagnostics, spans);
+    `fallback_kinds` as in `check_text`."""
+    compiler = _MissionCompiler(Checker(file), fallback_kinds)
     mission = compiler.compile(tree)
     diagnostics = list(compiler.checker.diagnostics)
     if mission is not None:
@@ -86,8 +100,11 @@ def compile_ast(
 class _MissionCompiler:
     """One file's elaboration: collects diagnostics, builds the `Mission`."""
 
-    def __init__(self, checker: Checker) -> None:
+    def __init__(
+        self, checker: Checker, fallback_kinds: Collection[str] | None = FALLBACK_KINDS
+    ) -> None:
         self.checker = checker
+        self.fallback_kinds = None if fallback_kinds is None else sorted(fallback_kinds)
         self.spans: dict[str, ast.Span] = {}
 
     def compile(self, tree: ast.SpecFile) -> m.Mission | None:
@@ -382,14 +399,25 @@ class _MissionCompiler:
     def _fallback(self, node: ast.Fallback | None) -> m.FallbackSettings:
         if node is None:
             return m.FallbackSettings()
-        if node.kind.name not in FALLBACK_KINDS:
-            hint = did_you_mean(node.kind.name, FALLBACK_KINDS) or "known: " + ", ".join(
-                FALLBACK_KINDS
+        self.spans["fallback"] = node.kind.span
+        known = self.fallback_kinds
+        if known is not None and node.kind.name not in known:
+            hint = did_you_mean(node.kind.name, known) or "registered: " + (
+                ", ".join(known) or "none"
             )
             self.checker.error("E-UNKNOWN", node.kind, f"unknown fallback '{node.kind.name}'", hint)
         values = read_block(self.checker, node.body, "'fallback'", FALLBACK, node)
+        deadline, where = values.get("deadline", (None, None))
+        if deadline is not None and where is not None and deadline > m.MAX_FALLBACK_DEADLINE:
+            self.checker.error(
+                "E-RANGE", where, f"fallback deadline {deadline:g} s is too long",
+                f"a runtime fallback must answer within {m.MAX_FALLBACK_DEADLINE:g} s",
+            )  # fmt: skip
+            values["deadline"] = (None, where)
         settings = self._build(m.FallbackSettings, values)
-        return m.FallbackSettings(node.kind.name, settings.horizon, settings.step)
+        return m.FallbackSettings(
+            node.kind.name, settings.horizon, settings.step, settings.deadline
+        )
 
     def _rules(self, rules: list[ast.Rule]) -> tuple[m.RuleSpec, ...]:
         out: list[m.RuleSpec] = []

@@ -19,6 +19,7 @@ from enum import StrEnum
 from rtaa.spec.formula import PatternSpec, StateFormula
 
 __all__ = [
+    "MAX_FALLBACK_DEADLINE",
     "Budget",
     "Checkpoint",
     "FallbackSettings",
@@ -38,6 +39,11 @@ __all__ = [
     "Traffic",
     "VehicleParams",
 ]
+
+
+MAX_FALLBACK_DEADLINE = 10.0
+"""The largest fallback deadline a mission may set, s (a solver allowed longer is
+no runtime fallback)."""
 
 
 def _require(condition: bool, message: str) -> None:
@@ -217,13 +223,22 @@ class FallbackSettings:
     """The fallback controller: `kind` names a registered fallback."""
 
     kind: str = "mpc"
+    """The registered fallback's name (`rtaa.fallback.FALLBACKS`)."""
     horizon: int = 15
+    """N: steps a planning fallback plans."""
     step: float = 0.2
-    """s."""
+    """δ: the length of one planned step, s."""
+    deadline: float = 0.02
+    """Wall-clock time a fallback may take to solve, s; a later result is not run
+    (the assurance loop runs the emergency law instead). At most 10 s."""
 
     def __post_init__(self) -> None:
         _require(self.horizon >= 1, f"fallback horizon must be ≥ 1, found {self.horizon}")
         _require(self.step > 0, f"fallback step must be positive, found {self.step}")
+        _require(
+            0 < self.deadline <= MAX_FALLBACK_DEADLINE,
+            f"fallback deadline must be in (0, {MAX_FALLBACK_DEADLINE:g}] s, found {self.deadline}",
+        )
 
 
 @dataclass(frozen=True)

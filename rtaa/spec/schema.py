@@ -49,8 +49,12 @@ RESTRICTED = {"lanes": Field(LANES), "lane": Field(LANES), STRETCH: Field(STRETC
 FALLBACK = {
     "horizon": Field(COUNT, positive=True, integer=True),
     "step": Field("time", positive=True),
+    "deadline": Field("time", positive=True),
 }
 FALLBACK_KINDS = ("mpc", "conservative")
+"""The fallback kinds rtaa ships. The spec room cannot see the fallback registry, so
+the compiler checks a kind against these unless its caller passes the registry's
+names (`rtaa check` and `rtaa run` pass `rtaa.fallback.FALLBACKS`)."""
 FAULT = {
     "target": Field(NAME),
     ACTIVE: Field(ACTIVE, required=True),
