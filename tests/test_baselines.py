@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 import rtaa.monitor.orca
 import rtaa.monitor.successor  # noqa: F401 (registers "platform-only")
+from rtaa.assurance import AssuranceLoop
 from rtaa.fallback import make_fallback
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput, OtherVehicles
@@ -51,7 +52,7 @@ CLEAR = _ego(headway=100.0)  # every margin inside the recovery envelope
 
 def test_no_assurance_accepts_even_a_command_into_a_slower_leader():
     decision = make_monitor("none", MISSION).decide(CLOSING, KEEP)
-    assert decision.accepted and decision.command == KEEP
+    assert decision.accepted and decision.replacement is None
 
 
 def test_no_assurance_accepts_non_finite_input_being_exempt_from_fail_safe_by_definition():
@@ -80,7 +81,16 @@ def test_simplex_switches_to_the_safety_controller_inside_the_switching_margin()
     assert simplex.mode == "safety"
     assert decision.violation is not None
     assert (decision.violation.predicate, decision.violation.margin) == ("ttc", pytest.approx(-1.5))
-    assert decision.command == make_fallback("conservative", MISSION).command(CLOSING)
+    assert decision.replacement is None  # Simplex only judges
+
+
+def test_simplex_safety_controller_is_the_loops_fallback_run_unverified():
+    conservative = make_fallback("conservative", MISSION)
+    loop = AssuranceLoop(make_monitor("simplex", MISSION), make_fallback("conservative", MISSION))
+    step = loop.step(CLOSING, KEEP)
+    assert not step.decision.accepted and step.source == "fallback" and not step.emergency
+    assert step.command == conservative.command(CLOSING) != KEEP
+    assert step.verified is None  # Simplex does not predict: nothing checks the plan
 
 
 def test_simplex_switches_before_the_platform_limit_itself_is_reached():
@@ -121,13 +131,16 @@ def test_simplex_reset_gives_control_back_to_the_planner():
     assert simplex.decide(CLEAR, KEEP).accepted
 
 
-def test_simplex_rejects_non_finite_input_with_the_fallbacks_emergency_command():
+def test_simplex_rejects_non_finite_input_and_the_loop_runs_the_emergency_law():
     simplex = make_monitor("simplex", MISSION)
-    decision = simplex.decide(dataclasses.replace(FREE, x=math.nan), KEEP)
+    broken = dataclasses.replace(FREE, x=math.nan)
+    decision = simplex.decide(broken, KEEP)
     assert not decision.accepted
     assert decision.violation is not None and decision.violation.region == "input"
-    assert decision.command == Command(1, 0.0)
     assert simplex.mode == "safety"
+    step = AssuranceLoop(simplex, make_fallback("conservative", MISSION)).step(broken, KEEP)
+    assert step.emergency and step.cause == "non-finite input"
+    assert step.command == Command(1, 0.0)
 
 
 def test_simplex_thresholds_refuse_a_recovery_envelope_looser_than_the_switching_one():
@@ -205,7 +218,7 @@ def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, 
         a, b = one.decide(inp_a, u_a), other.decide(inp_b, u_b)
         # Predicted successors carry the fuel used, which is progress: compare the verdicts.
         a, b = dataclasses.replace(a, successors=None), dataclasses.replace(b, successors=None)
-        assert same_decision(a, b), f"{a.reason} → {a.command} vs {b.reason} → {b.command}"
+        assert same_decision(a, b), f"{a.reason} → {a.replacement} vs {b.reason} → {b.replacement}"
 
 
 @settings(max_examples=40, deadline=None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from rtaa.cli import app
+from rtaa.fallback import FALLBACKS
+from rtaa.spec.compile import check_file
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.mission"))
@@ -23,14 +26,52 @@ def rtaa(*args: str) -> tuple[int, str]:
     return result.exit_code, result.output
 
 
-def test_check_accepts_every_shipped_spec():
-    code, out = rtaa("check", *map(str, SPECS))
+def _unregistered_fallbacks() -> list[tuple[str, str]]:
+    """(file, kind) of each shipped spec whose fallback kind is not registered here
+    (the shipped specs name "mpc", which lands on its own)."""
+    out = []
+    for path in SPECS:
+        kind = check_file(path).mission.fallback.kind
+        if kind not in FALLBACKS:
+            out.append((str(path), kind))
+    return out
+
+
+def test_check_accepts_every_shipped_spec_except_a_fallback_that_is_not_registered():
+    code, out = rtaa("check", "--format", "json", *map(str, SPECS))
+    found = [(d["file"], d["code"], d["message"]) for d in json.loads(out)]
+    expected = [(f, "E-UNKNOWN", f"unknown fallback '{k}'") for f, k in _unregistered_fallbacks()]
+    assert found == expected
+    assert code == (1 if expected else 0)
+
+
+def test_check_accepts_a_shipped_spec_naming_a_registered_fallback(tmp_path):
+    spec = tmp_path / "adjacent_early.mission"
+    text = (ROOT / "specs" / "adjacent_early.mission").read_text()
+    spec.write_text(re.sub(r"fallback \w+ \{[^}]*\}", "fallback conservative { }", text))
+    code, out = rtaa("check", str(spec))
     assert code == 0, out
-    assert f"{len(SPECS)} file(s): 0 error(s), 0 warning(s)" in out
+    assert "1 file(s): 0 error(s), 0 warning(s)" in out
 
 
-def test_check_summary_prints_verdict_and_automaton_size():
-    code, out = rtaa("check", "--summary", str(ROOT / "specs" / "adjacent_early.mission"))
+def test_check_rejects_an_unregistered_fallback_with_line_column_and_hint(tmp_path):
+    spec = tmp_path / "typo.mission"
+    text = (ROOT / "specs" / "adjacent_early.mission").read_text()
+    spec.write_text(re.sub(r"fallback \w+", "fallback conservatve", text))
+    code, out = rtaa("check", "--format", "json", str(spec))
+    assert code == 1
+    [diag] = json.loads(out)
+    line = next(i for i, s in enumerate(text.splitlines(), 1) if s.strip().startswith("fallback"))
+    assert (diag["code"], diag["line"]) == ("E-UNKNOWN", line)
+    assert diag["column"] == text.splitlines()[line - 1].index("fallback") + len("fallback ") + 1
+    assert diag["hint"] == "did you mean 'conservative'?"
+
+
+def test_check_summary_prints_verdict_and_automaton_size(tmp_path):
+    spec = tmp_path / "adjacent_early.mission"
+    text = (ROOT / "specs" / "adjacent_early.mission").read_text()
+    spec.write_text(re.sub(r"fallback \w+", "fallback conservative", text))
+    code, out = rtaa("check", "--summary", str(spec))
     assert code == 0, out
     assert "mission adjacent_early: feasible" in out
     assert "automaton:" in out and "locations" in out

@@ -22,10 +22,11 @@ ROOMS: dict[str, set[str]] = {
         "rtaa.spec",
         "rtaa.model",
         "rtaa.monitor",
-        "rtaa.fallback",
         "rtaa.registry",
     },
     "fallback": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.fallback", "rtaa.registry"},
+    # The assurance loop, one module: it composes monitor and fallback.
+    "assurance.py": {"rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.fallback"},
     "testing": {"hypothesis", "numpy", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.testing"},
 }
 
@@ -51,9 +52,12 @@ def _allowed(module: str, room: set[str]) -> bool:
 
 @pytest.mark.parametrize("package", sorted(ROOMS))
 def test_package_imports_only_what_its_room_allows(package):
+    where = ROOT / "rtaa" / package
+    paths = [where] if where.suffix == ".py" else list(where.rglob("*.py"))
+    assert paths, f"no module in the room {package}"
     offenders = {
         f"{path.relative_to(ROOT)}: {module}"
-        for path in (ROOT / "rtaa" / package).rglob("*.py")
+        for path in paths
         for module in _imports(path)
         if not _allowed(module, ROOMS[package])
     }

@@ -66,7 +66,7 @@ def same(fast: Decision, reference: Decision) -> None:
         == dataclasses.replace(reference.violation, margin=0.0)
         and np.isnan(fast.violation.margin) and np.isnan(reference.violation.margin)
     )
-    assert fast.command == reference.command
+    assert fast.nominal == reference.nominal and fast.replacement == reference.replacement
 
 
 def row(sample: Sample) -> list[float]:
@@ -195,7 +195,8 @@ def _drive(spec: str, schedule: str, seed: int) -> tuple[int, int]:
     Python-S_m twin must decide alike. (decisions, rejections)."""
     mission = load_mission(SPECS / f"{spec}.mission")
     episode = Episode(
-        mission, RunSettings(schedule=schedule, seed=seed, monitor="rtaa", traffic="nominal")
+        mission, RunSettings(schedule=schedule, seed=seed, monitor="rtaa", traffic="nominal",
+                             fallback="conservative")
     )
     shield = episode.env.env
     fast = shield.monitor

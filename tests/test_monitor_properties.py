@@ -131,12 +131,12 @@ def test_table_i_accepts_exactly_when_every_successor_is_platform_safe_and_feasi
     event(f"Table I: {'safe' if safe else 'unsafe'} & {'feasible' if feasible else 'infeasible'}")
     assert decision.accepted == (safe and feasible)
     if decision.accepted:
-        assert decision.command == u_nom and decision.violation is None
+        assert decision.violation is None
         return
     first = next(k for k, (sp, sm) in enumerate(per_k, start=1) if not (sp and sm))
     assert decision.violation is not None and decision.violation.step == first
     assert decision.violation.region == ("S_p" if not per_k[first - 1][0] else "S_m")
-    assert decision.command == judge.fallback.command(inp)
+    assert decision.replacement is None  # the monitor only judges
 
 
 # --- (b) monotone in H ------------------------------------------------------------
@@ -172,8 +172,7 @@ def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(
         decision = monitor(kind, mission).decide(inp, u_nom)
         assert not decision.accepted
         assert decision.violation is not None and decision.violation.region == "input"
-        assert decision.command.is_finite()
-        assert 0 <= decision.command.target_lane < mission.road.lanes
+        assert decision.replacement is None
 
 
 # --- (d), (e) the diagnostic variants -------------------------------------------------

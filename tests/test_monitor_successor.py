@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rtaa.fallback import make_fallback
 from rtaa.model.command import Command
 from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.reference import reference_frame, reference_successors
@@ -97,7 +96,7 @@ def test_accepts_a_platform_safe_feasible_command(rtaa):
     inp = situation(MISSION, 200.0, 0)
     safe, feasible, decision = rows_of(rtaa, inp, Command(0, 25.0))
     assert (safe, feasible) == (True, True)
-    assert decision.accepted and decision.command == Command(0, 25.0)
+    assert decision.accepted and decision.nominal == Command(0, 25.0)
 
 
 def test_rejects_a_platform_safe_command_that_skips_a_checkpoint(rtaa):
@@ -128,14 +127,14 @@ def test_rejects_an_unsafe_command_that_also_skips_a_checkpoint(rtaa):
 # --- what the decision says -----------------------------------------------------------
 
 
-def test_rejection_names_predicate_step_margin_successors_and_runs_the_fallback(rtaa):
+def test_rejection_names_predicate_step_margin_and_successors_and_replaces_nothing(rtaa):
     inp = situation(MISSION, 100.0, 0, others=leader(130.0, 0, 12.0))
     decision = rtaa.decide(inp, Command(0, 25.0))
     assert decision.violation is not None
     assert decision.violation.predicate in ("gap", "ttc")
     assert 1 <= decision.violation.step <= rtaa.horizon and decision.violation.margin < 0
     assert decision.successors is not None and decision.successors.shape == (rtaa.horizon, 5)
-    assert decision.command == make_fallback("conservative", MISSION).command(inp)
+    assert decision.replacement is None  # the monitor only judges; the loop falls back
     assert decision.reason.startswith("rejected: ")
     assert decision.elapsed > 0
 

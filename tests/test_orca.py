@@ -6,6 +6,8 @@ import math
 
 import pytest
 
+from rtaa.assurance import AssuranceLoop
+from rtaa.fallback import make_fallback
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import make_monitor
@@ -175,15 +177,16 @@ def test_orca_is_registered_with_the_platform_horizon():
 def test_accepts_the_nominal_command_on_a_free_road():
     decision = MONITOR.decide(_ego(), Command(1, 27.0))
     assert decision.accepted
-    assert decision.command == Command(1, 27.0)
+    assert decision.replacement is None
 
 
 def test_rejects_closing_on_a_slower_leader_and_lowers_the_target_speed():
     decision = MONITOR.decide(_ego(others=[(115.0, 4.0, 15.0)]), Command(1, 25.0))
     assert not decision.accepted
     assert decision.violation is not None and decision.violation.predicate == "orca"
-    assert decision.command.target_lane == 1
-    assert decision.command.target_speed < 25.0
+    assert decision.replacement is not None
+    assert decision.replacement.target_lane == 1
+    assert decision.replacement.target_speed < 25.0
 
 
 def test_accepts_passing_a_slower_vehicle_one_lane_over():
@@ -194,7 +197,7 @@ def test_accepts_passing_a_slower_vehicle_one_lane_over():
 def test_keeps_the_current_lane_when_a_lane_change_would_hit_a_vehicle_alongside():
     decision = MONITOR.decide(_ego(others=[(100.0, 8.0, 25.0)]), Command(2, 25.0))
     assert not decision.accepted
-    assert decision.command == Command(1, 25.0)
+    assert decision.replacement == Command(1, 25.0)
 
 
 def test_accepts_a_lane_change_into_a_free_lane():
@@ -210,24 +213,38 @@ def test_moves_to_the_free_neighbouring_lane_when_boxed_in_by_leader_and_followe
     others = [(115.0, 4.0, 15.0), (85.0, 4.0, 30.0)]
     decision = MONITOR.decide(_ego(others=others), Command(1, 25.0))
     assert not decision.accepted
-    assert decision.command.target_lane in (0, 2)
+    assert decision.replacement is not None and decision.replacement.target_lane in (0, 2)
 
 
 def test_clips_a_target_speed_above_the_speed_limit():
     decision = MONITOR.decide(_ego(), Command(1, 34.0))
     assert not decision.accepted
-    assert decision.command == Command(1, 30.0)
+    assert decision.replacement == Command(1, 30.0)
     assert decision.violation is not None and decision.violation.predicate == "speed_limit"
 
 
 def test_keeps_a_target_lane_off_the_road_on_the_road():
     decision = MONITOR.decide(_ego(y=8.0), Command(3, 25.0))
     assert not decision.accepted
-    assert decision.command == Command(2, 25.0)
+    assert decision.replacement == Command(2, 25.0)
 
 
-def test_rejects_non_finite_input_and_runs_the_fallback():
-    decision = MONITOR.decide(_ego(others=[(130.0, 4.0, math.nan)]), Command(1, 25.0))
-    assert not decision.accepted
+def test_rejects_non_finite_input_without_a_replacement_and_the_loop_brakes():
+    broken = _ego(others=[(130.0, 4.0, math.nan)])
+    decision = MONITOR.decide(broken, Command(1, 25.0))
+    assert not decision.accepted and decision.replacement is None
     assert decision.violation is not None and decision.violation.region == "input"
-    assert decision.command == Command(1, 0.0)  # the conservative fallback's emergency command
+    step = AssuranceLoop(MONITOR, make_fallback("conservative", MISSION)).step(
+        broken, Command(1, 25.0)
+    )
+    assert step.emergency and step.cause == "non-finite input"
+    assert step.command == Command(1, 0.0)  # the emergency law: the lane kept, speed 0
+
+
+def test_the_loop_runs_orcas_adjusted_command_instead_of_a_fallback():
+    closing = _ego(others=[(115.0, 4.0, 15.0)])
+    step = AssuranceLoop(MONITOR, make_fallback("conservative", MISSION)).step(
+        closing, Command(1, 25.0)
+    )
+    assert step.source == "replacement" and not step.emergency and step.fallback is None
+    assert step.command == MONITOR.decide(closing, Command(1, 25.0)).replacement

@@ -55,7 +55,7 @@ def unregister():
 
 def test_checker_rejects_a_monitor_that_accepts_non_finite_input(unregister):
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
-        return Decision(True, u_nom, u_nom)
+        return Decision(True, u_nom)
 
     with pytest.raises(MonitorCheckError, match="accepted a non-finite input"):
         check_monitor(_registered("credulous", decide), MISSION)
@@ -65,29 +65,28 @@ def test_checker_rejects_a_monitor_whose_decisions_depend_on_its_past(unregister
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         self.calls = getattr(self, "calls", 0) + 1  # never cleared by reset()
         if self.calls > 10:
-            return Decision(False, Command(u_nom.target_lane, 0.0), u_nom,
-                            violation=Violation("gap", "S_p", 0, -1.0))
-        return Decision(True, u_nom, u_nom)
+            return Decision(False, u_nom, violation=Violation("gap", "S_p", 0, -1.0))
+        return Decision(True, u_nom)
 
     with pytest.raises(MonitorCheckError, match="after reset"):
         check_monitor(_registered("forgetful", decide), MISSION)
 
 
-def test_checker_rejects_a_monitor_that_runs_an_off_road_command(unregister):
+def test_checker_rejects_a_monitor_that_proposes_an_off_road_replacement(unregister):
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         violation = Violation("gap", "S_p", 0, -1.0)
-        return Decision(False, Command(-1, 0.0), u_nom, violation=violation)
+        return Decision(False, u_nom, violation=violation, replacement=Command(-1, 0.0))
 
     with pytest.raises(MonitorCheckError, match="lane in 0"):
         check_monitor(_registered("ditch", decide), MISSION)
 
 
-def test_checker_rejects_a_monitor_that_accepts_yet_runs_another_command(unregister):
+def test_checker_rejects_a_monitor_that_accepts_yet_replaces_the_command(unregister):
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         if not (math.isfinite(inp.x) and u_nom.is_finite()):
             violation = Violation("input", "input", 0, -math.inf)
-            return Decision(False, Command(inp.lane, 0.0), u_nom, violation=violation)
-        return Decision(True, dataclasses.replace(u_nom, target_speed=0.0), u_nom)
+            return Decision(False, u_nom, violation=violation)
+        return Decision(True, u_nom, replacement=dataclasses.replace(u_nom, target_speed=0.0))
 
-    with pytest.raises(MonitorCheckError, match="accepted, but executes"):
+    with pytest.raises(MonitorCheckError, match="accepted, but replaces it"):
         check_monitor(_registered("sneaky", decide), MISSION)

@@ -15,11 +15,15 @@ from rtaa.cli import app
 from rtaa.model.command import Command
 from rtaa.monitor.base import Decision, Violation
 from rtaa.sim.runner import EpisodeResult, RunSettings
-from rtaa.sim.trace import StepRecord, TraceWriter
+from rtaa.sim.trace import StepRecord, TraceWriter, without_timings
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "adjacent_early.mission"
 runner = CliRunner()
+
+
+# The shipped specs name the "mpc" fallback; these runs choose the paper's fallback.
+FALLBACK = ("--fallback", "conservative")
 
 
 def rtaa(*args: str) -> tuple[int, str]:
@@ -27,13 +31,13 @@ def rtaa(*args: str) -> tuple[int, str]:
     return result.exit_code, result.output
 
 
-def _subprocess_trace(path: Path) -> bytes:
+def _subprocess_trace(path: Path, *monitor: str) -> bytes:
     # infeasibility_persistent: a crawl from t = 8 s, so the last two of ten decisions are faulty
     subprocess.run(
         [
             sys.executable, "-m", "rtaa.cli", "run", str(SPEC),
             "--faults", "infeasibility_persistent", "--seed", "1", "--steps", "10",
-            "--trace", str(path), "--quiet",
+            "--trace", str(path), "--quiet", *FALLBACK, *monitor,
         ],
         check=True, capture_output=True, timeout=120,
     )  # fmt: skip
@@ -46,9 +50,27 @@ def traces(tmp_path_factory) -> tuple[bytes, bytes]:
     return _subprocess_trace(directory / "a.jsonl"), _subprocess_trace(directory / "b.jsonl")
 
 
+@pytest.fixture(scope="module")
+def guarded_traces(tmp_path_factory) -> tuple[bytes, bytes]:
+    """Two runs under the successor-safe monitor: lines of rejections carry timings."""
+    directory = tmp_path_factory.mktemp("guarded")
+    guard = ("--monitor", "rtaa")
+    return (_subprocess_trace(directory / "a.jsonl", *guard),
+            _subprocess_trace(directory / "b.jsonl", *guard))
+
+
 def test_same_spec_schedule_and_seed_give_byte_identical_traces_in_two_processes(traces):
     first, second = traces
     assert first and first == second
+
+
+def test_guarded_traces_are_identical_in_two_processes_once_timings_are_removed(guarded_traces):
+    first, second = ([json.loads(line) for line in t.decode().splitlines()]
+                     for t in guarded_traces)
+    rejections = [line for line in first if "fallback" in line]
+    assert rejections, "the faulty crawl must be rejected, or this compares no fallback"
+    assert all(line["fallback"]["solve_ms"] is not None for line in rejections)
+    assert [without_timings(line) for line in first] == [without_timings(line) for line in second]
 
 
 def test_trace_has_one_json_line_per_decision_with_the_whole_pipeline(traces):
@@ -57,8 +79,9 @@ def test_trace_has_one_json_line_per_decision_with_the_whole_pipeline(traces):
     record = lines[0]
     assert set(record) == {
         "step", "time", "ego", "nominal", "fault", "faulty", "monitor", "executed",
-        "progress", "margins",
+        "progress", "margins", "emergency",
     }  # fmt: skip
+    assert record["emergency"] is False
     assert set(record["ego"]) == {"x", "y", "heading", "speed", "lane"}
     assert set(record["margins"]) == {"gap", "ttc", "road_margin"}
     assert set(record["progress"]) == {"visited", "violations", "cause"}
@@ -78,18 +101,20 @@ def test_trace_shows_the_fault_corrupting_the_command_while_it_is_active(traces)
 
 
 def test_run_prints_the_failure_cause_and_the_counts(tmp_path):
-    code, out = rtaa("run", str(SPEC), "--faults", "restricted_persistent", "--quiet")
+    code, out = rtaa("run", str(SPEC), "--faults", "restricted_persistent", "--quiet", *FALLBACK)
     assert code == 0, out
     verdict = out.strip().splitlines()[-1]
-    assert verdict.startswith("adjacent_early [faults restricted_persistent, seed 0, monitor none]")
+    assert verdict.startswith(
+        "adjacent_early [faults restricted_persistent, seed 0, monitor none, fallback conservative]"
+    )
     assert "FAILED (restricted entry)" in verdict
-    assert "rejections 0, fallbacks 0" in verdict and "detections 0" in verdict
+    assert "rejections 0, fallbacks 0, emergencies 0" in verdict and "detections 0" in verdict
     assert "fault-active steps " in verdict and "fault-active steps 0" not in verdict
 
 
 def test_run_writes_a_gif_with_one_frame_per_decision_plus_the_start(tmp_path):
     video = tmp_path / "run.gif"
-    code, out = rtaa("run", str(SPEC), "--steps", "3", "--video", str(video), "--quiet")
+    code, out = rtaa("run", str(SPEC), "--steps", "3", "--video", str(video), "--quiet", *FALLBACK)
     assert code == 0, out
     frames = iio.imread(video, index=None)
     assert frames.shape[0] == 4
@@ -101,7 +126,7 @@ def test_run_with_a_registered_monitor_records_its_decisions(tmp_path):
     trace = tmp_path / "t.jsonl"
     code, out = rtaa(
         "run", str(SPEC), "--monitor", "simplex", "--horizon", "2", "--steps", "3",
-        "--trace", str(trace), "--quiet",
+        "--trace", str(trace), "--quiet", *FALLBACK,
     )  # fmt: skip
     assert code == 0, out
     for line in trace.read_text().splitlines():
@@ -118,10 +143,11 @@ def test_run_with_a_registered_monitor_records_its_decisions(tmp_path):
         (["--steps", "0"], "--steps must be at least 1"),
         (["--horizon", "0"], "--horizon must be at least 1"),
         (["--video", "out.avi"], "--video must end in .gif or .mp4"),
+        (["--fallback", "conservativ"], "did you mean 'conservative'?"),
     ],
 )
 def test_run_rejects_bad_options_with_a_message_and_exit_2(args, message):
-    code, out = rtaa("run", str(SPEC), *args)
+    code, out = rtaa("run", str(SPEC), *FALLBACK, *args)
     assert code == 2
     assert message in out
     assert "Traceback" not in out
@@ -145,14 +171,15 @@ def test_run_on_a_spec_with_errors_prints_them_and_exits_1():
 def _record(step: int, *, faults: tuple[str, ...], accepted: bool | None) -> StepRecord:
     nominal = Command(1, 20.0)
     decision = None
+    executed = nominal
     if accepted is not None:
         violation = None if accepted else Violation("restricted R1", "S_m", 2, -1.0)
-        command = nominal if accepted else Command(1, 10.0)
-        decision = Decision(accepted, command, nominal, violation)
+        executed = nominal if accepted else Command(1, 10.0)
+        decision = Decision(accepted, nominal, violation)
     return StepRecord(
         step=step, time=float(step), ego=(0.0, 4.0, 0.0, 20.0, 1), nominal=nominal,
         faults=faults, faulty=nominal, decision=decision,
-        executed=decision.command if decision else nominal, gap=float("inf"), ttc=float("inf"),
+        executed=executed, gap=float("inf"), ttc=float("inf"),
         road_margin=1.0, visited=(), violations=(), cause=None,
     )  # fmt: skip
 
@@ -194,7 +221,7 @@ def test_run_rejects_an_unknown_traffic_model_with_a_hint():
     from rtaa.cli import app
 
     result = CliRunner().invoke(
-        app, ["run", "specs/adjacent_early.mission", "--traffic", "nomnal", "--steps", "1", "-q"]
+        app, ["run", str(SPEC), "--traffic", "nomnal", "--steps", "1", "-q", *FALLBACK]
     )
     assert result.exit_code == 2
     assert "did you mean 'nominal'?" in result.output
