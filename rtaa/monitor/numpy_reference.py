@@ -1,7 +1,8 @@
 """The successor-safe decision written straightforwardly in numpy: benchmark baseline and twin.
 
 `NumpyReferenceMonitor` makes the decision of `rtaa.monitor.successor` (same
-Algorithm 1, same S_p and S_m, same in-between entry frames) without CasADi:
+Algorithm 1, same S_p and S_m, same in-between entry frames; `decide` and
+`check_plan`) without CasADi:
 the ego's frames come from the numpy model (`rtaa.model.reference`, one lane
 per period toward u_nom's lane and its speed clipped to [0, 40] m/s, as the
 world executes a command), the
@@ -19,7 +20,7 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.model.command import Command, executable_lane
+from rtaa.model.command import Command, CommandPlan, executable_lane
 from rtaa.model.compiled import model_config
 from rtaa.model.platform import lane_index
 from rtaa.model.reachable import TrafficBounds, reachable_sets, traffic_bounds
@@ -60,31 +61,43 @@ class NumpyReferenceMonitor:
         self.admissibility = MissionAdmissibility(mission)
         self.atoms = region_atoms(mission)
 
-    def frames(self, inp: MonitorInput, u_nom: Command) -> tuple[Array, list[int]]:
-        """Every frame of holding u_nom for H periods, (H·F, 5), and the lane each
-        period drives toward (at most one lane on, as the world executes it)."""
+    def frames(
+        self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None = None
+    ) -> tuple[Array, list[int]]:
+        """Every frame of holding u_nom (or of executing `plan`) for H periods, (H·F, 5),
+        and the lane each period's last frame drives toward (each frame's lane at most
+        one lane from the lane its period starts in, as the world executes it)."""
         config, road = self.config, self.mission.road
+        f = config.frames_per_step
         state = np.array([[inp.x, inp.y, inp.heading, inp.speed, inp.fuel]])
-        speed = min(max(u_nom.target_speed, 0.0), config.bicycle.max_speed)
+        held = CommandPlan.held(u_nom) if plan is None else plan
+        rows = held.per_frame(self.horizon * f)
         out, lanes = [], []
-        for _ in range(self.horizon):
+        for k in range(self.horizon):
             current = int(np.clip(np.floor(state[0, 1] / road.lane_width + 0.5), 0, road.lanes - 1))
-            lane = executable_lane(u_nom.target_lane, current, road.lanes)
-            lanes.append(lane)
-            for _ in range(config.frames_per_step):
+            for j in range(f):
+                target, speed = rows[k * f + j]
+                lane = executable_lane(int(target), current, road.lanes)
+                speed = min(max(speed, 0.0), config.bicycle.max_speed)
                 state, _controls = reference_frame(state, np.array([[lane, speed]]), config)
                 out.append(state[0])
+            lanes.append(lane)
         return np.array(out), lanes
 
-    def judge(self, inp: MonitorInput, u_nom: Command) -> tuple[Violation | None, Array | None]:
-        """The first violation of Algorithm 1 (None: admissible) and the successors."""
-        if not (input_is_finite(inp) and math.isfinite(u_nom.target_lane + u_nom.target_speed)):
+    def judge(
+        self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None = None
+    ) -> tuple[Violation | None, Array | None]:
+        """The first violation of Algorithm 1 (None: admissible) and the successors, for
+        u_nom held or for `plan` (then u_nom is its first command)."""
+        speeds = [c.target_speed for c in (plan.commands if plan is not None else (u_nom,))]
+        finite = all(math.isfinite(v) for v in speeds)
+        if not (input_is_finite(inp) and finite and math.isfinite(u_nom.target_lane)):
             return Violation("input: a non-finite number", "input", 0, math.nan), None
         state = self.admissibility.state_of(inp) if self.checks_mission else None
         if self.checks_mission and state is None:
             return Violation("input: mission state", "input", 0, math.nan), None
         f, road = self.config.frames_per_step, self.mission.road
-        frames, held = self.frames(inp, u_nom)
+        frames, held = self.frames(inp, u_nom, plan)
         successors = frames[f - 1 :: f]
         times = self.config.step_duration * np.arange(1, self.horizon + 1)
         sets = reachable_sets(inp.others, times, road.speed_limit, self.traffic)
@@ -135,6 +148,13 @@ class NumpyReferenceMonitor:
                     found.add(j)
                     break
         return [sample((k - 1) * f + j, period[j]) for j in sorted(found)]
+
+    def check_plan(self, inp: MonitorInput, plan: CommandPlan) -> Decision:
+        """The plan check `SuccessorSafeMonitor.check_plan` would make, in numpy."""
+        start = time.perf_counter()
+        violation, successors = self.judge(inp, plan.first, plan)
+        elapsed = time.perf_counter() - start
+        return Decision(violation is None, plan.first, violation, successors, elapsed)
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         """The decision `rtaa.monitor.successor` would make, computed in numpy."""

@@ -13,7 +13,10 @@ used agree with each other. With
 or one entry of one of the other vehicles' arrays) is NaN, +inf or −inf.
 
 `commands(mission)` draws commands on the road, biased to the lanes the
-mission names and to the speeds that matter (0, the speed limit).
+mission names and to the speeds that matter (0, the speed limit);
+`command_plans(mission)` draws what a planning fallback returns: a few such
+commands, each held for a few frames (a lane change and a speed profile within
+one decision period, or plans longer than the horizon).
 """
 
 from __future__ import annotations
@@ -24,13 +27,13 @@ import math
 import numpy as np
 from hypothesis import strategies as st
 
-from rtaa.model.command import Command
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
 
-__all__ = ["commands", "monitor_inputs"]
+__all__ = ["command_plans", "commands", "monitor_inputs"]
 
 _NON_FINITE = (math.nan, math.inf, -math.inf)
 _EGO_FIELDS = ("x", "y", "heading", "speed", "target_speed", "time", "fuel")
@@ -186,3 +189,11 @@ def commands(mission: Mission, non_finite: bool = False) -> st.SearchStrategy[Co
         return st.builds(Command, lanes, st.sampled_from(_NON_FINITE))
     speeds = st.sampled_from([0.0, road.speed_limit]) | st.floats(0.0, road.speed_limit + 5)
     return st.builds(Command, lanes, speeds)
+
+
+def command_plans(mission: Mission, max_commands: int = 12) -> st.SearchStrategy[CommandPlan]:
+    """Plans of 1..`max_commands` commands of `commands(mission)`, each held for 1, 3, 5
+    or 15 frames (or any count up to 30)."""
+    frames = st.sampled_from([1, 3, 5, 15]) | st.integers(1, 30)
+    steps = st.lists(commands(mission), min_size=1, max_size=max_commands).map(tuple)
+    return st.builds(CommandPlan, steps, frames)
