@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -225,3 +226,67 @@ def test_run_rejects_an_unknown_traffic_model_with_a_hint():
     )
     assert result.exit_code == 2
     assert "did you mean 'nominal'?" in result.output
+
+
+# --- the assurance loop, as a user sees it in the trace ------------------------------------
+
+
+def test_every_rejection_in_a_faulted_guarded_run_carries_what_the_fallback_did(guarded_traces):
+    lines = [json.loads(line) for line in guarded_traces[0].decode().splitlines()]
+    rejected = [line for line in lines if not line["monitor"]["accepted"]]
+    assert rejected
+    for line in lines:
+        assert ("fallback" in line) == (not line["monitor"]["accepted"])
+        assert isinstance(line["emergency"], bool)
+    for line in rejected:
+        fallback = line["fallback"]
+        assert set(fallback) == {
+            "kind", "status", "cause", "solve_ms", "iterations", "cost", "verified", "plan",
+            "successors",
+        }  # fmt: skip
+        assert fallback["kind"] == "conservative"
+        assert fallback["status"] == ("emergency" if line["emergency"] else "ok")
+        assert (fallback["cause"] is None) == (not line["emergency"])
+        assert fallback["solve_ms"] >= 0 and fallback["iterations"] == 0
+        assert fallback["cost"] is None  # the conservative law optimises nothing
+        assert fallback["plan"] is None  # a command-level fallback: its command is held
+        if fallback["verified"]:
+            assert not line["emergency"]
+            assert len(fallback["successors"]) == 4 and all(len(s) == 3 for s in
+                                                            fallback["successors"])
+        else:
+            assert line["emergency"] and fallback["verified"] is False
+            assert fallback["cause"].startswith("plan rejected: ")
+            assert fallback["successors"] is None
+    assert any(line["emergency"] for line in rejected)
+
+
+def _spec_choosing(tmp_path: Path, kind: str) -> Path:
+    spec = tmp_path / f"{kind}.mission"
+    spec.write_text(re.sub(r"fallback \w+", f"fallback {kind}", SPEC.read_text()))
+    return spec
+
+
+def test_fallback_option_runs_what_the_specs_fallback_block_would(tmp_path):
+    base = ("--faults", "checkpoint_persistent", "--seed", "1", "--monitor", "rtaa",
+            "--steps", "12", "-q")
+    chosen, given = tmp_path / "chosen.jsonl", tmp_path / "given.jsonl"
+    code, out = rtaa("run", str(_spec_choosing(tmp_path, "conservative")), *base,
+                     "--trace", str(chosen))
+    assert code == 0, out
+    code, out = rtaa("run", str(SPEC), *base, *FALLBACK, "--trace", str(given))
+    assert code == 0, out
+    assert "fallback conservative]" in out and "emergencies " in out
+    a = [without_timings(json.loads(line)) for line in chosen.read_text().splitlines()]
+    b = [without_timings(json.loads(line)) for line in given.read_text().splitlines()]
+    assert a == b and any("fallback" in line for line in a)
+
+
+def test_a_spec_naming_an_unregistered_fallback_runs_only_with_a_fallback_option(tmp_path):
+    typo = _spec_choosing(tmp_path, "conservatve")
+    code, out = rtaa("run", str(typo), "--steps", "1", "-q")
+    assert code == 1
+    assert "error[E-UNKNOWN]: unknown fallback 'conservatve'" in out
+    assert "did you mean 'conservative'?" in out
+    code, out = rtaa("run", str(typo), "--steps", "1", "-q", *FALLBACK)
+    assert code == 0, out

@@ -21,6 +21,7 @@ UNITS: dict[str, Unit] = {
     for u in (
         Unit("m", "length", 1.0),
         Unit("km", "length", 1000.0),
+        Unit("ms", "time", 1e-3),
         Unit("s", "time", 1.0),
         Unit("min", "time", 60.0),
         Unit("m/s", "speed", 1.0),
