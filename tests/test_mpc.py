@@ -65,7 +65,7 @@ def _stated_violations(fallback: MPCFallback, inp, result) -> list[str]:
     reference rollout of the plan, nominal traffic (constant velocity in lane)."""
     mission, s = fallback.mission, fallback.settings
     road, car, limits = mission.road, mission.vehicle, mission.platform
-    m, n = fallback.frames_per_step, s.horizon
+    m, n = fallback.frames_per_step, fallback.checked_steps
     frames = _rollout(mission, inp, result.plan, n * m)
     ends = frames[m - 1 :: m]
     problems = []
@@ -87,7 +87,7 @@ def _stated_violations(fallback: MPCFallback, inp, result) -> list[str]:
                 t = (k + 1) * s.step
                 ox = others.x[i] + max(others.vx[i], 0.0) * t
                 ego_lane = int(lane_index(y, road.lane_width, road.lanes))
-                held = result.plan.commands[k].target_lane
+                held = result.plan.commands[min(k, len(result.plan.commands) - 1)].target_lane
                 in_band = min(abs(others.y[i] - ego_lane * road.lane_width),
                               abs(others.y[i] - held * road.lane_width)) < band
                 headway = side * (ox - x) - car.length

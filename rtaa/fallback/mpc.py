@@ -135,9 +135,13 @@ class MPCFallback(Fallback):
         """m: frames per planned step."""
         self.steps_per_period = max(1, round(self.config.step_duration / s.step))
         """Planned steps executed before the next decision."""
-        self.lanes = MissionLanes(mission, lookahead=s.horizon * s.step)
+        checked = mission.monitor.horizon * self.config.step_duration
+        self.checked_steps = max(s.horizon, math.ceil(checked / s.step - 1e-9))
+        """Steps over which a plan's rows must hold: N, or as many as the monitor checks
+        (H decision periods; the plan's last command is held after its N steps)."""
+        self.lanes = MissionLanes(mission, lookahead=self.checked_steps * s.step)
         self.emergency = EmergencyLaw(mission)
-        frames = s.horizon * self.frames_per_step
+        frames = self.checked_steps * self.frames_per_step
         rollout = shared_model(self.config).frame_rollout(frames)
         self._rollout = compiled(("frame_rollout", self.config, frames), lambda: rollout, True)
         self._state = np.zeros(5)
@@ -150,7 +154,7 @@ class MPCFallback(Fallback):
         self.problem = SpeedProblem(
             s.horizon, self.frames_per_step, SLOTS, self.config.frame_dt,
             self.config.gains.tau_acc, car.length, mission.platform.ttc, s.solver,
-            s.max_iterations,
+            s.max_iterations, hold=self.checked_steps - s.horizon,
         )  # fmt: skip
         self._warm: dict[tuple[int, bool], np.ndarray] = {}
 
@@ -192,7 +196,7 @@ class MPCFallback(Fallback):
         if failures and len(failures) == len(candidates):
             return self._emergency(inp, "solver failed: " + "; ".join(failures), start, iterations)
         admissible = sorted(
-            (c for c in candidates if c.solution.success and c.violation <= 1e-6),
+            (c for c in candidates if c.solution.success and c.violation == 0.0),
             key=lambda c: c.cost,
         )
         if not admissible:
@@ -217,11 +221,11 @@ class MPCFallback(Fallback):
         speeds: the rows are taken from the rollout of the guess, and once more from
         the rollout of the solution when that changes them (at most two solves).
         """
-        s, n = self.settings, self.settings.horizon
+        s = self.settings
         speeds = self._guess(plan, inp.speed)
         states = self._roll(inp, plan, speeds)
         rows = _Rows(self, inp, plan, states, neighbours)
-        scale = self.mission.road.speed_limit * n * s.step
+        scale = self.mission.road.speed_limit * self.checked_steps * s.step
         held = inp.target_speed if math.isfinite(inp.target_speed) else inp.speed
         iterations = 0
         for _ in range(2):
@@ -260,7 +264,8 @@ class MPCFallback(Fallback):
         """The exact frames of `plan` with `speeds`, (N·m, 5) (a copy)."""
         m = self.frames_per_step
         self._state[:] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
-        for k, speed in enumerate(speeds):
+        for k in range(self.checked_steps):
+            speed = speeds[min(k, len(speeds) - 1)]
             self._commands[k * m : (k + 1) * m] = (plan.lane_at(k), speed)
         self._evaluate()
         return self._frames.copy()
@@ -275,7 +280,8 @@ class MPCFallback(Fallback):
         )
         plan = CommandPlan(commands, m)
         return FallbackResult(
-            commands[0], plan=plan, predicted=c.states[m - 1 :: m].copy(), cost=c.cost,
+            commands[0], plan=plan, predicted=c.states[m - 1 :: m][: len(commands)].copy(),
+            cost=c.cost,
             iterations=iterations, elapsed=elapsed,
             diagnostics={"slack": c.solution.slack, "violation": c.violation,
                          "target_lane": float(c.plan.target), "change_at": float(c.plan.change_at)},
@@ -308,7 +314,7 @@ class _Rows:
     ) -> None:
         mission, s = fallback.mission, fallback.settings
         road, car, limits = mission.road, mission.vehicle, mission.platform
-        n, m = s.horizon, fallback.frames_per_step
+        n, m = fallback.checked_steps, fallback.frames_per_step
         self.fallback, self.plan, self.m, self.n = fallback, plan, m, n
         self.frame_dt = fallback.config.frame_dt
         self.inp = inp
@@ -342,6 +348,12 @@ class _Rows:
         ubg[:, -1] = self.cap
         self.lbg = np.concatenate([lbg.ravel(), [self.need]])
         self.ubg = np.concatenate([ubg.ravel(), [math.inf]])
+        # The QP keeps `margin` to every position row, which absorbs the difference
+        # between its linear model and the exact rollout; the rollout is held to the
+        # stated rows themselves (acceleration rows exactly, to solver precision).
+        slack = np.full((n, rows), s.margin)
+        slack[:, 0] = 1e-6
+        self.tolerance = np.concatenate([slack.ravel(), [s.margin]])
         self.length, self.time_gap = car.length, limits.ttc
 
     def _caps(self, ends: np.ndarray, lane_now: np.ndarray) -> np.ndarray:
@@ -385,20 +397,22 @@ class _Rows:
         return c.reshape(self.n, self.m).T
 
     def violation(self, frames: np.ndarray, speeds: np.ndarray, v0: float) -> float:
-        """The largest amount by which an active row fails on the exact rollout, m (0: none)."""
+        """The largest amount by which an active row fails on the exact rollout, beyond the
+        QP's margin, m (0: none)."""
         ends = frames[self.m - 1 :: self.m]
         x, v = ends[:, 0], ends[:, 3]
         starts = np.concatenate([[v0], ends[:-1, 3]])
         rows = np.empty((self.n, rows_per_step(SLOTS)))
-        rows[:, 0] = (speeds - starts) / self.fallback.config.gains.tau_acc
+        held = speeds[np.minimum(np.arange(self.n), len(speeds) - 1)]
+        rows[:, 0] = (held - starts) / self.fallback.config.gains.tau_acc
         rows[:, 1 : 1 + SLOTS] = self.side[None, :] * (self.bound - x[:, None])
         rows[:, 1 + SLOTS : 1 + 2 * SLOTS] = (
             self.bound - x[:, None] - self.length - self.time_gap * (v[:, None] - self.lowest)
         )
         rows[:, -1] = x
         values = np.concatenate([rows.ravel(), [x[-1]]])
-        short = np.maximum(self.lbg - values, 0.0)
-        over = np.maximum(values - self.ubg, 0.0)
+        short = np.maximum(self.lbg - self.tolerance - values, 0.0)
+        over = np.maximum(values - self.ubg - self.tolerance, 0.0)
         short[-1] = 0.0  # the budget's progress row is soft: a late plan can still be the best
         return max(float(np.max(np.maximum(short, over))), self._off_road(frames))
 
@@ -441,7 +455,7 @@ class _Neighbours:
                     sides.append(side)
                     slots.append(len(index))
             self.slots[near] = slots
-        times = (np.arange(s.horizon) + 1) * s.step
+        times = (np.arange(fallback.checked_steps) + 1) * s.step
         x = np.concatenate([[_FAR], others.x[index]])
         y = np.concatenate([[-_FAR], others.y[index]])
         vx = np.concatenate([[0.0], others.vx[index]])

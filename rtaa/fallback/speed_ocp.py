@@ -92,33 +92,41 @@ class SpeedProblem:
         solver: str = "daqp",
         max_iterations: int = 10,
         weights: tuple[float, float, float, float] = (1.0, 0.02, 1e3, 1e2),
+        hold: int = 0,
     ) -> None:
         self.steps, self.frames_per_step, self.slots = steps, frames_per_step, slots
+        self.hold = hold
+        """Steps after the N planned ones over which the last target speed is held and
+        the rows still hold: the plan must stay admissible as long as it is checked."""
         self.solver_name = solver
         n, m, k_slots = steps, frames_per_step, slots
-        u, s = ca.SX.sym("u", n), ca.SX.sym("s", n + 1)
+        total = n + hold
+        u, s = ca.SX.sym("u", n), ca.SX.sym("s", total + 1)
         x0, v0, u_prev, scale = (ca.SX.sym(name) for name in ("x0", "v0", "u_prev", "scale"))
-        c = ca.SX.sym("c", m, n)
-        bound = ca.SX.sym("bound", k_slots, n)
-        lowest = ca.SX.sym("lowest", k_slots, n)
+        c = ca.SX.sym("c", m, total)
+        bound = ca.SX.sym("bound", k_slots, total)
+        lowest = ca.SX.sym("lowest", k_slots, total)
         side = ca.SX.sym("side", k_slots)
         w_p, w_c, w_1, w_2 = weights
         x, v, rows = x0, v0, []
         cost = ca.SX(0)
-        for k in range(n):
-            rows.append((u[k] - v) / tau_acc)
+        for k in range(total):
+            target = u[min(k, n - 1)]
+            rows.append((target - v) / tau_acc)
             for f in range(m):
                 x = x + c[f, k] * v * frame_dt
-                v = v + frame_dt * (u[k] - v) / tau_acc
+                v = v + frame_dt * (target - v) / tau_acc
             for i in range(k_slots):
                 rows.append(side[i] * (bound[i, k] - x) + s[k])
             for i in range(k_slots):
                 rows.append(bound[i, k] - x - length - time_gap * (v - lowest[i, k]) + s[k])
             rows.append(x - s[k])
-            previous = u[k - 1] if k else u_prev
-            cost += w_c * (u[k] - previous) ** 2 + w_1 * s[k] + w_2 * s[k] ** 2
-        rows.append(x + s[n])
-        cost += w_1 * s[n] + w_2 * s[n] ** 2 - w_p * (x - x0) / scale
+            cost += w_1 * s[k] + w_2 * s[k] ** 2
+            if k < n:
+                previous = u[k - 1] if k else u_prev
+                cost += w_c * (u[k] - previous) ** 2
+        rows.append(x + s[total])
+        cost += w_1 * s[total] + w_2 * s[total] ** 2 - w_p * (x - x0) / scale
         parameters = ca.vertcat(
             x0, v0, u_prev, scale, ca.vec(c), ca.vec(bound), ca.vec(lowest), side
         )
@@ -127,10 +135,10 @@ class SpeedProblem:
         self.solver = ca.nlpsol("speed_ocp", plugin, nlp, options)  # type: ignore[arg-type]
         """The `nlpsol` Function."""
         self.rows = ca.vertcat(*rows).shape[0]
-        """Constraint rows: `rows_per_step(slots)` per step and the terminal one."""
+        """Constraint rows: `rows_per_step(slots)` per step (N + hold) and the terminal one."""
         # Evaluated on buffers bound once (no conversion per call): inputs x0, p, lbx,
         # ubx, lbg, ubg, lam_x0, lam_g0; outputs x, f, g, lam_x, lam_g, lam_p.
-        variables, n_params = 2 * n + 1, parameters.shape[0]
+        variables, n_params = n + total + 1, parameters.shape[0]
         self._inputs = [np.zeros(size) for size in (
             variables, n_params, variables, variables, self.rows, self.rows, variables, self.rows,
         )]  # fmt: skip

@@ -232,7 +232,8 @@ class Episode:
         the monitor does (its traffic model, when it has one)."""
         kind = self.settings.fallback or self.mission.fallback.kind
         traffic = getattr(monitor, "traffic", None) or self.settings.traffic
-        return make_fallback(kind, self.mission, traffic=traffic)
+        # The monitor's mission: its horizon (H may be overridden) is what plans are checked over.
+        return make_fallback(kind, monitor.mission, traffic=traffic)
 
     def render(self) -> np.ndarray:
         """The current frame (needs ``render=True``)."""
