@@ -87,8 +87,9 @@ class MPCSettings:
     """Ranking cost per lane a plan ends from the lane the mission wants."""
     margin: float = 0.5
     """Extra distance kept to gaps, regions and window ends, m."""
-    max_acceleration: float = 3.0
-    """Largest planned acceleration, m/s²."""
+    max_acceleration: float = 6.0
+    """Largest planned acceleration, m/s² (the physical limit highway-env gives its own
+    traffic, `IDMVehicle.ACC_MAX`; the ego's tracking law itself has none)."""
     max_braking: float = 8.0
     """Largest planned braking, m/s² (the emergency law brakes harder)."""
 
@@ -157,6 +158,13 @@ class MPCFallback(Fallback):
             s.max_iterations, hold=self.checked_steps - s.horizon,
         )  # fmt: skip
         self._warm: dict[tuple[int, bool], np.ndarray] = {}
+        # One solve now, so that the first real one does not pay for the solver's
+        # first-call set-up against its deadline.
+        idle = np.ones(self.problem.parameter_size)  # any finite problem (scale 1)
+        self.problem.solve(
+            idle, np.full(self.problem.rows, -math.inf),
+            np.full(self.problem.rows, math.inf), 1.0, np.zeros(s.horizon),
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Forget the previous episode's solutions."""

@@ -139,6 +139,8 @@ class SpeedProblem:
         # Evaluated on buffers bound once (no conversion per call): inputs x0, p, lbx,
         # ubx, lbg, ubg, lam_x0, lam_g0; outputs x, f, g, lam_x, lam_g, lam_p.
         variables, n_params = n + total + 1, parameters.shape[0]
+        self.parameter_size = n_params
+        """Length of the parameter vector (`parameters`)."""
         self._inputs = [np.zeros(size) for size in (
             variables, n_params, variables, variables, self.rows, self.rows, variables, self.rows,
         )]  # fmt: skip
