@@ -92,7 +92,8 @@ def main() -> None:
                   f"failures: {listed}")
     print("\nepisodes conservative loses by missed checkpoint or restricted entry:")
     for (spec, schedule, seed, traffic, fallback), r in sorted(results.items()):
-        if fallback != "conservative" or r["cause"] not in ("missed checkpoint", "restricted entry"):
+        lost = r["cause"] in ("missed checkpoint", "restricted entry")
+        if fallback != "conservative" or not lost:
             continue
         mpc = results[(spec, schedule, seed, traffic, "mpc")]
         print(f"  {spec} {schedule} seed {seed} traffic {traffic}: conservative {r['cause']} "
