@@ -384,15 +384,16 @@ class _Rows:
         return cap
 
     def _need(self) -> float:
-        """x_need: how far the plan must get for the time budget and the next deadline."""
+        """x_need: how far the plan must get so that, at the speed limit after it, the goal
+        fits the time budget and every unvisited checkpoint its deadline."""
         f, mission, inp = self.fallback, self.fallback.mission, self.inp
         v, end = mission.road.speed_limit, inp.time + self.n * f.settings.step
         need = -math.inf
         if mission.budget.time is not None:
             need = max(need, mission.goal.start - v * (mission.budget.time - end))
-        checkpoint = f.lanes.next_checkpoint(inp.x, inp.visited)
-        if checkpoint is not None and checkpoint.deadline is not None:
-            need = max(need, checkpoint.start - v * (checkpoint.deadline - end))
+        for checkpoint in mission.checkpoints:
+            if checkpoint.deadline is not None and checkpoint.name not in inp.visited:
+                need = max(need, checkpoint.start - v * (checkpoint.deadline - end))
         return need
 
     def cosines(self, frames: np.ndarray) -> np.ndarray:
