@@ -167,7 +167,7 @@ def run(
     seed: Annotated[int, typer.Option("--seed", help="Episode seed (traffic, fault timing).")] = 0,
     steps: Annotated[
         int | None,
-        typer.Option("--steps", help="Decision steps [default: until the episode ends, ≤ 60]."),
+        typer.Option("--steps", help="Decision steps (default: until the episode ends, ≤ 60)."),
     ] = None,
     monitor: Annotated[str, typer.Option("--monitor", help="A registered monitor.")] = "none",
     fallback: Annotated[
@@ -175,7 +175,7 @@ def run(
         typer.Option(
             "--fallback",
             help="A registered fallback, run (and verified by the monitor) when the monitor "
-            "rejects [default: the file's 'fallback' block].",
+            "rejects (default: the file's 'fallback' block).",
             show_default=False,
         ),
     ] = None,
