@@ -32,7 +32,8 @@ STEPS = 40
 
 def _measure(mission: Mission, seed: int) -> tuple[list[float], float, int, list[float]]:
     """(step times, episode time, steps taken, oracle label times) of one episode, s."""
-    episode = Episode(mission, RunSettings(seed=seed, steps=STEPS))
+    # No assurance: the fallback never runs (it is only built).
+    episode = Episode(mission, RunSettings(seed=seed, steps=STEPS, fallback="conservative"))
     steps: list[float] = []
     labels: list[float] = []
     last = time.perf_counter()

@@ -41,7 +41,9 @@ def _run(job: Job) -> tuple[Job, str]:
         shipped = mission.schedule(f"{kind}_{duration}")
         faults = tuple(dataclasses.replace(f, severity=Severity(severity)) for f in shipped.faults)
         schedule = FaultSchedule(shipped.name, faults)
-    result = run_episode(mission, RunSettings(schedule=schedule, seed=seed))
+    # No assurance: the fallback never runs (it is only built).
+    settings = RunSettings(schedule=schedule, seed=seed, fallback="conservative")
+    result = run_episode(mission, settings)
     return job, result.cause or "unfinished"
 
 

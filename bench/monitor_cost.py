@@ -107,7 +107,9 @@ def in_episodes(mission: Mission, episodes: int, traffic: str) -> list[float]:
     """Decision.elapsed, µs, of every decision of `episodes` guarded episodes."""
     elapsed = []
     for seed in range(episodes):
-        settings = RunSettings(seed=seed, monitor="rtaa", horizon=4, traffic=traffic)
+        # Decision.elapsed times the monitor alone; the paper's fallback drives the rejections.
+        settings = RunSettings(seed=seed, monitor="rtaa", horizon=4, traffic=traffic,
+                               fallback="conservative")
         for record in run_episode(mission, settings).records:
             if record.decision is not None:
                 elapsed.append(record.decision.elapsed * 1e6)
