@@ -47,42 +47,37 @@ def _subprocess_trace(path: Path, *monitor: str) -> bytes:
 
 @pytest.fixture(scope="module")
 def traces(tmp_path_factory) -> tuple[bytes, bytes]:
+    """Two processes running the same guarded episode (the successor-safe monitor rejects
+    most commands in the shipped traffic, so many lines carry a fallback and its timing)."""
     directory = tmp_path_factory.mktemp("traces")
-    return _subprocess_trace(directory / "a.jsonl"), _subprocess_trace(directory / "b.jsonl")
-
-
-@pytest.fixture(scope="module")
-def guarded_traces(tmp_path_factory) -> tuple[bytes, bytes]:
-    """Two runs under the successor-safe monitor: lines of rejections carry timings."""
-    directory = tmp_path_factory.mktemp("guarded")
     guard = ("--monitor", "rtaa")
     return (_subprocess_trace(directory / "a.jsonl", *guard),
             _subprocess_trace(directory / "b.jsonl", *guard))
 
 
-def test_same_spec_schedule_and_seed_give_byte_identical_traces_in_two_processes(traces):
-    first, second = traces
-    assert first and first == second
-
-
-def test_guarded_traces_are_identical_in_two_processes_once_timings_are_removed(guarded_traces):
-    first, second = ([json.loads(line) for line in t.decode().splitlines()]
-                     for t in guarded_traces)
+def test_same_spec_schedule_and_seed_give_identical_traces_in_two_processes(traces):
+    first, second = ([json.loads(line) for line in t.decode().splitlines()] for t in traces)
     rejections = [line for line in first if "fallback" in line]
     assert rejections, "the faulty crawl must be rejected, or this compares no fallback"
     assert all(line["fallback"]["solve_ms"] is not None for line in rejections)
     assert [without_timings(line) for line in first] == [without_timings(line) for line in second]
+    # Lines without a fallback hold no timing at all: those are byte for byte the same.
+    untimed = [(a, b) for a, b in zip(*(t.splitlines() for t in traces), strict=True)
+               if b'"fallback"' not in a]
+    assert untimed and all(a == b for a, b in untimed)
 
 
 def test_trace_has_one_json_line_per_decision_with_the_whole_pipeline(traces):
     lines = [json.loads(line) for line in traces[0].decode().splitlines()]
     assert [r["step"] for r in lines] == list(range(10))
-    record = lines[0]
-    assert set(record) == {
+    keys = {
         "step", "time", "ego", "nominal", "fault", "faulty", "monitor", "executed",
         "progress", "margins", "emergency",
     }  # fmt: skip
-    assert record["emergency"] is False
+    for line in lines:
+        rejected = not line["monitor"]["accepted"]
+        assert set(line) == keys | ({"fallback"} if rejected else set())
+    record = lines[0]
     assert set(record["ego"]) == {"x", "y", "heading", "speed", "lane"}
     assert set(record["margins"]) == {"gap", "ttc", "road_margin"}
     assert set(record["progress"]) == {"visited", "violations", "cause"}
@@ -97,8 +92,8 @@ def test_trace_shows_the_fault_corrupting_the_command_while_it_is_active(traces)
             assert record["faulty"]["speed"] <= 3.0 < record["nominal"]["speed"]
         else:
             assert record["faulty"] == record["nominal"]
-        # no monitor vetoes anything with the default "none"
-        assert record["executed"] == record["faulty"]
+        if record["monitor"]["accepted"]:
+            assert record["executed"] == record["faulty"]
 
 
 def test_run_prints_the_failure_cause_and_the_counts(tmp_path):
@@ -231,8 +226,8 @@ def test_run_rejects_an_unknown_traffic_model_with_a_hint():
 # --- the assurance loop, as a user sees it in the trace ------------------------------------
 
 
-def test_every_rejection_in_a_faulted_guarded_run_carries_what_the_fallback_did(guarded_traces):
-    lines = [json.loads(line) for line in guarded_traces[0].decode().splitlines()]
+def test_every_rejection_in_a_faulted_guarded_run_carries_what_the_fallback_did(traces):
+    lines = [json.loads(line) for line in traces[0].decode().splitlines()]
     rejected = [line for line in lines if not line["monitor"]["accepted"]]
     assert rejected
     for line in lines:
