@@ -90,3 +90,16 @@ def test_checker_rejects_a_monitor_that_accepts_yet_replaces_the_command(unregis
 
     with pytest.raises(MonitorCheckError, match="accepted, but replaces it"):
         check_monitor(_registered("sneaky", decide), MISSION)
+
+
+def test_checker_rejects_a_monitor_whose_plan_check_disagrees_with_its_decision(unregister):
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
+        if not (math.isfinite(inp.x) and u_nom.is_finite()):
+            return Decision(False, u_nom, violation=Violation("input", "input", 0, -math.inf))
+        return Decision(True, u_nom)
+
+    cls = _registered("two-faced", decide)
+    cls.check_plan = lambda self, inp, plan: Decision(  # type: ignore[method-assign]
+        False, plan.first, violation=Violation("gap", "S_p", 1, -1.0))
+    with pytest.raises(MonitorCheckError, match=r"check_plan of .* held gave rejected"):
+        check_monitor(cls, MISSION)

@@ -7,6 +7,8 @@ episode on a mission and states the value it found when something is off:
   and by `make_monitor`, documented; every decision a `Decision` that judges
   u_nom, names its violation iff it rejects, proposes no replacement when it
   accepts, and a finite command on the road when it proposes one;
+* plans — `check_plan` of u_nom held (`CommandPlan.held`) is None (the
+  monitor does not predict) or judges it as `decide` just did;
 * determinism — the same episode gives the same decisions on a second
   instance (timings aside);
 * reset — after `reset()` the episode gives the decisions of a fresh instance;
@@ -26,7 +28,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from rtaa.model.command import Command
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, Decision, Monitor, make_monitor
 from rtaa.spec.diagnostics import RtaaError
@@ -162,8 +164,25 @@ def _run(name: str, monitor: Monitor, mission: Mission) -> list[Decision]:
     for k, (inp, u_nom) in enumerate(scripted_episode(mission)):
         decision = monitor.decide(inp, u_nom)
         _check_decision(name, f"step {k}", decision, u_nom, mission)
+        _check_held_plan(name, f"step {k}", monitor, inp, u_nom, decision)
         decisions.append(decision)
     return decisions
+
+
+def _check_held_plan(
+    name: str, where: str, monitor: Monitor, inp: MonitorInput, u_nom: Command,
+    decision: Decision,
+) -> None:
+    checked = monitor.check_plan(inp, CommandPlan.held(u_nom))
+    if checked is None:
+        return
+    if not isinstance(checked, Decision):
+        raise _fail(name, f"{where}: check_plan returned {type(checked).__name__}, "
+                          "not a Decision or None")
+    if not same_decision(dataclasses.replace(checked, elapsed=0.0),
+                         dataclasses.replace(decision, elapsed=0.0)):
+        raise _fail(name, f"{where}: check_plan of {u_nom} held gave {checked.reason}, "
+                          f"but decide gave {decision.reason}")
 
 
 def _compare(name: str, what: str, expected: list[Decision], found: list[Decision]) -> None:
