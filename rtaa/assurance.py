@@ -13,9 +13,10 @@ At each decision instant `AssuranceLoop.step(inp, u_nom)`:
    approximation of the world is never trusted on its own;
 4. the emergency law (`rtaa.fallback.EmergencyLaw`: brake in lane to a safe
    gap) runs instead when the fallback raises, returns status "emergency",
-   overruns its wall-clock `deadline`, or no plan passes the check — and, the
-   loop's own fail-safe, whenever the input or u_nom holds a non-finite
-   number (whatever the monitor said: nothing computed from a NaN runs).
+   overruns its wall-clock `deadline`, returns no finite plan on the road, or
+   no plan passes the check — and, the loop's own fail-safe, whenever the
+   input or u_nom holds a non-finite number (whatever the monitor said:
+   nothing computed from a NaN runs).
 
 A monitor that does not predict (`check_plan` returns None: Simplex,
 current-state) runs the fallback's result unverified; `AssuredStep.verified`
@@ -112,11 +113,7 @@ class AssuranceLoop:
 
     def step(self, inp: MonitorInput, u_nom: Command) -> AssuredStep:
         """What runs at `inp` for the nominal command u_nom; never raises."""
-        try:
-            decision = self._judge(inp, u_nom)
-        except Exception as error:  # _judge itself guards decide; this is the last resort
-            decision = Decision(False, u_nom, Violation(f"input: {_error(error)}", "input", 0,
-                                                        math.nan))
+        decision = self._judge(inp, u_nom)
         try:
             return self._respond(inp, u_nom, decision)
         except Exception as error:  # fail-safe: the loop always gives something to run
@@ -136,8 +133,8 @@ class AssuranceLoop:
             return AssuredStep(decision, None, None, False, None, u_nom)
         if decision.replacement is not None:
             replacement = decision.replacement
-            if not _finite(replacement):
-                return self._emergency(inp, decision, "non-finite replacement command")
+            if not self._on_the_road((replacement,)):
+                return self._emergency(inp, decision, f"replacement {replacement} not on the road")
             return AssuredStep(decision, None, None, False, None, replacement, "replacement")
         return self._fall_back(inp, decision)
 
@@ -160,7 +157,9 @@ class AssuranceLoop:
             return self._emergency(inp, decision, cause, result, solve_time=elapsed, kind=kind)
         primary: Decision | None = None
         for candidate in (result, *result.alternatives):
-            if candidate.status != "ok" or not _executable_is_finite(candidate):
+            planned = candidate.plan.commands if candidate.plan is not None else (
+                candidate.command,)
+            if candidate.status != "ok" or not self._on_the_road(planned):
                 continue
             plan = candidate.plan if candidate.plan is not None else CommandPlan.held(
                 candidate.command)
@@ -173,10 +172,15 @@ class AssuranceLoop:
                                    "fallback", True, elapsed, kind)
             primary = primary or check
         if primary is None:
-            return self._emergency(inp, decision, "fallback returned a non-finite command",
-                                   result, solve_time=elapsed, kind=kind)
+            cause = "fallback returned no finite command on the road"
+            return self._emergency(inp, decision, cause, result, solve_time=elapsed, kind=kind)
         cause = f"plan rejected: {primary.violation}"
         return self._emergency(inp, decision, cause, result, primary, False, elapsed, kind)
+
+    def _on_the_road(self, commands: tuple[Command, ...]) -> bool:
+        """Every command finite, its lane one of the road's."""
+        lanes = self.monitor.mission.road.lanes
+        return all(_finite(c) and 0 <= c.target_lane < lanes for c in commands)
 
     def _emergency(
         self,
@@ -200,8 +204,3 @@ def _finite(command: object) -> bool:
         return math.isfinite(command.target_lane + command.target_speed)  # type: ignore[attr-defined]
     except Exception:
         return False
-
-
-def _executable_is_finite(result: FallbackResult) -> bool:
-    commands = result.plan.commands if result.plan is not None else (result.command,)
-    return all(_finite(c) for c in commands)

@@ -62,6 +62,15 @@ class FailingFallback(Fallback):
         return FallbackResult(Command(0, 0.0), status="emergency", cause="solver failed: test")
 
 
+class OffRoadFallback(Fallback):
+    """A fallback that plans into a lane the road does not have."""
+
+    def solve(self, inp: MonitorInput) -> FallbackResult:
+        """Lane −1, then lane 9."""
+        plan = CommandPlan((Command(-1, 20.0), Command(9, 20.0)), 3)
+        return FallbackResult(plan.first, plan=plan)
+
+
 class LaneOptionsFallback(Fallback):
     """A planning fallback: hold the current lane (primary), then plans into each
     neighbouring lane (alternatives), each 5 commands of 0.2 s easing to 0.8 of the
@@ -82,11 +91,12 @@ class LaneOptionsFallback(Fallback):
 
 @pytest.fixture(scope="module")
 def test_fallbacks() -> Iterator[None]:
-    """The three test fallbacks, registered for the test and removed after it."""
+    """The test fallbacks, registered for this module's tests and removed after them."""
     before = dict(FALLBACKS)
     register_fallback("test-raising")(RaisingFallback)
     register_fallback("test-failing")(FailingFallback)
     register_fallback("test-lanes")(LaneOptionsFallback)
+    register_fallback("test-off-road")(OffRoadFallback)
     yield
     FALLBACKS.clear()
     FALLBACKS.update(before)
@@ -273,6 +283,20 @@ def test_a_fallback_reporting_failure_gives_the_emergency_law_with_its_cause(tes
     assert step.emergency and step.cause == "solver failed: test"
     assert step.fallback is not None and step.fallback.status == "emergency"
     assert step.executed == EmergencyLaw(MISSION).command(inp)
+
+
+def test_a_fallback_planning_off_the_road_gives_the_emergency_law(test_fallbacks):
+    # Rejected by rtaa (A would be missed) and by Simplex (a leader too close), which
+    # checks no plan: the loop refuses the plan either way.
+    leader = OtherVehicles.from_rows([(225.0, 4.0, 15.0, 15.0, 0.0, 1)])
+    inp = _drive_to(210.0, 1, leader)
+    for name in ("rtaa", "simplex"):
+        loop = AssuranceLoop(monitor(name, MISSION), make_fallback("test-off-road", MISSION))
+        loop.reset()
+        step = loop.step(inp, Command(1, 22.0))
+        assert not step.decision.accepted
+        assert step.emergency and step.cause == "fallback returned no finite command on the road"
+        assert step.executed == EmergencyLaw(MISSION).command(inp)
 
 
 def test_a_monitor_that_does_not_predict_runs_the_fallback_unverified():
