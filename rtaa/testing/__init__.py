@@ -1,7 +1,7 @@
 """Hypothesis strategies for users' own property tests of rtaa missions."""
 
 from rtaa.testing.missions import formulas, missions, patterns, samples, traces
-from rtaa.testing.monitor import commands, monitor_inputs
+from rtaa.testing.monitor import command_plans, commands, monitor_inputs
 
 __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # missions
@@ -14,4 +14,6 @@ __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # what monitors are asked about
     "commands",
     "monitor_inputs",
+    # what fallbacks plan
+    "command_plans",
 ]
