@@ -16,7 +16,9 @@ executed as planned: its command j becomes the ego's target at frame
 j · `frames_per_command` of the period (past its end the last one stays), each
 through the same `CommandAction.act`, whose one-lane clamp (`executable_lane`)
 is taken from the lane the period started in — as the monitor predicts it, so
-a plan moves at most one lane per period, like a held command.
+a plan moves at most one lane per period, like a held command. A step runs one
+period: the commands planned beyond it are not executed (the next decision
+decides again, receding-horizon fashion).
 Observation: see `rtaa.sim.observation`. Reward: progress towards the goal
 (fraction of the start-to-goal distance gained) + 1 on success − 1 on failure.
 ``info``: the `MissionStatus` fields plus the command held, speed and crash flag.
