@@ -340,3 +340,18 @@ def test_a_monitor_that_raises_is_a_rejection_and_the_loop_still_answers():
     assert "ZeroDivisionError: no judge" in step.decision.violation.predicate
     assert step.source == "fallback" and step.verified is None  # Broken does not predict
     assert math.isfinite(step.command.target_speed)
+
+
+def test_a_plan_check_that_raises_gives_the_emergency_law_with_the_error_as_cause():
+    class Jumpy(SuccessorSafeMonitor):
+        """A predicting monitor whose plan check blows up."""
+
+        def check_plan(self, inp, plan):
+            raise IndexError("no plans today")
+
+    judge = Jumpy(MISSION, jit=False, traffic="nominal")
+    inp = _drive_to(210.0, 1)
+    step = AssuranceLoop(judge, make_fallback("conservative", MISSION)).step(inp, Command(1, 22.0))
+    assert not step.decision.accepted and step.emergency
+    assert step.cause == "assurance loop raised: IndexError: no plans today"
+    assert step.executed == EmergencyLaw(MISSION).command(inp)
