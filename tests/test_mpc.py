@@ -209,3 +209,33 @@ def test_lane_plans_change_one_lane_at_most_and_start_in_the_ego_lane():
                 assert plan.start == lane
                 assert abs(plan.target - lane) <= 1
                 assert 0 <= plan.target < mission.road.lanes
+
+
+def test_the_world_executes_an_mpc_plan_as_the_fallback_predicted_it():
+    """Real highway-env with traffic: the ego's state at the end of each planned step
+    of the first decision period equals the plan's `predicted` row within 1e-9."""
+    from rtaa.sim import MissionEnv
+
+    mission = _mission(next(p for p in LAYOUTS if p.stem == "adjacent_early"))
+    env = MissionEnv(mission, seed=3)
+    for _ in range(8):  # into traffic, toward checkpoint A
+        env.step(env.action_type.to_command((1, 22.0)))
+    inp = env.world_state()
+    fallback = make_fallback("mpc", mission, traffic="nominal", deadline=10.0)
+    result = fallback.solve(inp)
+    assert result.status == "ok", result.cause
+    road, step, frames = env.road, env.road.step, []
+
+    def recording(dt: float) -> None:
+        step(dt)
+        ego = env.vehicle
+        frames.append([*ego.position, ego.heading, ego.speed])
+
+    road.step = recording  # type: ignore[method-assign]
+    env.step(result.plan)
+    m = fallback.frames_per_step
+    ends = frames[m - 1 :: m]
+    assert len(ends) == fallback.steps_per_period
+    np.testing.assert_allclose(
+        np.array(ends), result.predicted[: len(ends), :4], rtol=0, atol=1e-9
+    )
