@@ -87,6 +87,10 @@ class MPCSettings:
     """Ranking cost per lane a plan ends from the lane the mission wants."""
     margin: float = 0.5
     """Extra distance kept to gaps, regions and window ends, m."""
+    plans: int = 2
+    """Admissible-looking plans to find: the best and its alternatives. Lane plans are
+    tried best first, so once this many are found the rest (ending further from the
+    lane the mission wants, so ranked lower) are not solved."""
     max_acceleration: float = 6.0
     """Largest planned acceleration, m/s² (the physical limit highway-env gives its own
     traffic, `IDMVehicle.ACC_MAX`; the ego's tracking law itself has none)."""
@@ -103,6 +107,8 @@ class MPCSettings:
             raise ValueError(f"MPC deadline must be ≥ 0, found {self.deadline} s")
         if self.max_iterations < 0:
             raise ValueError(f"MPC max_iterations must be ≥ 0, found {self.max_iterations}")
+        if self.plans < 1:
+            raise ValueError(f"MPC plans must be ≥ 1, found {self.plans}")
 
 
 @dataclass(frozen=True)
@@ -112,6 +118,11 @@ class _Candidate:
     states: np.ndarray
     violation: float
     cost: float
+
+    @property
+    def admissible(self) -> bool:
+        """Solved, and every stated row holds on the exact rollout."""
+        return self.solution.success and self.violation == 0.0
 
 
 @register_fallback("mpc")
@@ -195,6 +206,8 @@ class MPCFallback(Fallback):
             if not candidate.solution.success:
                 failures.append(f"{plan.label}: {candidate.solution.status}")
             candidates.append(candidate)
+            if sum(c.admissible for c in candidates) >= s.plans:
+                break  # later plans rank lower (they end further from the lane wanted)
             if time.perf_counter() - start > s.deadline:
                 took = 1e3 * (time.perf_counter() - start)
                 return self._emergency(
@@ -204,7 +217,7 @@ class MPCFallback(Fallback):
         if failures and len(failures) == len(candidates):
             return self._emergency(inp, "solver failed: " + "; ".join(failures), start, iterations)
         admissible = sorted(
-            (c for c in candidates if c.solution.success and c.violation == 0.0),
+            (c for c in candidates if c.admissible),
             key=lambda c: c.cost,
         )
         if not admissible:
