@@ -29,8 +29,9 @@ with weights (w_p, w_c, w_1, w_2) = (3, 0.02, 10³, 10²): 1 m/s more over a
 4 s check at a 25 m/s limit is worth 3 · 4 / 100 = 0.12, more than the comfort
 it costs unless it comes as a jump of more than about 2.4 m/s in one step
 (0.02 · 2.4² ≈ 0.12); a metre of slack outweighs any progress. Here x_k, v_k
-are the state at the end of step k, a_ik the position bound of vehicle i there (the lowest for a leader, the highest for a follower, from the
-monitor's traffic model) and b_ik a leader's lowest speed. Which rows hold at
+are the state at the end of step k, a_ik the position bound of vehicle i there
+(the lowest for a leader, the highest for a follower, from the monitor's
+traffic model) and b_ik a leader's lowest speed. Which rows hold at
 which step — a vehicle that laterally overlaps the ego's path, a region the
 ego's footprint would enter, a checkpoint whose lane is not yet reached — is
 decided from the exact rollout and given as the rows' bounds (−inf: inactive),
