@@ -9,12 +9,13 @@ builds the `Mission` from what it returns.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from typing import Any
 
 from rtaa.spec import ast
 from rtaa.spec.diagnostics import Diagnostic, did_you_mean
-from rtaa.spec.units import DIMENSIONS, UNITS, example, units_of
+from rtaa.spec.units import DIMENSIONS, UNITS, example, to_si, units_of
 
 __all__ = ["Checker", "Field", "define_once", "read_block"]
 
@@ -74,7 +75,15 @@ class Checker:
                 f"units of {dimension}: " + ", ".join(units_of(dimension)),
             )
             return None
-        return q.value * unit.factor
+        si = to_si(q.value, unit)
+        if si is None:
+            self.error(
+                "E-RANGE",
+                q,
+                f"{q.value:g} {q.unit} is too large in {DIMENSIONS[dimension]}",
+                f"numbers must lie within ±{sys.float_info.max:.3g} after conversion",
+            )
+        return si
 
     def number(self, q: ast.Quantity, what: str, integer: bool = False) -> float | None:
         """A bare number (no unit); an integer when `integer`."""

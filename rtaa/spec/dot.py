@@ -24,6 +24,7 @@ from rtaa.spec.formula import (
     Overlaps,
     StateFormula,
 )
+from rtaa.spec.frames import FrameCmp
 
 __all__ = ["describe", "to_dot"]
 
@@ -51,6 +52,8 @@ def describe(formula: StateFormula) -> str:
     """
     if isinstance(formula, Const):
         return "true" if formula.value else "false"
+    if isinstance(formula, FrameCmp):
+        return f"time {formula.written_op} {_quantity('time', formula.written)}"
     if isinstance(formula, Cmp):
         return f"{formula.var} {formula.op} {_quantity(formula.var, formula.value)}"
     if isinstance(formula, AtRegion):
@@ -77,7 +80,8 @@ def _operand(f: StateFormula, tighter_than: type) -> str:
 
 
 def _clock(clock: ClockGuard) -> str:
-    return f"time - r {clock.op} {_number(clock.bound)} s"
+    bound = clock.bound if clock.within is None else clock.within
+    return f"time - r {clock.op} {_number(bound)} s"
 
 
 def _label(edge: Edge) -> str:

@@ -10,11 +10,15 @@ tried in order; the first enabled one fires; if none is, the component stays.
 Every automaton starts in location 0.
 
 Samples are read in non-decreasing mission time; the deadline automata rely on
-it. `rtaa.spec.automaton` builds their product.
+it. Time is counted in whole frames of the mission's simulation frequency: every
+comparison with a mission time (deadlines, the time budget, ``time`` atoms and
+``within`` bounds) is converted here, once and exactly, by `rtaa.spec.frames`.
+`rtaa.spec.automaton` builds their product.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -32,6 +36,7 @@ from rtaa.spec.formula import (
     StateFormula,
     WheneverP,
 )
+from rtaa.spec.frames import frame_count, half_frame, pattern_on_frames, time_test
 from rtaa.spec.mission import (
     Budget,
     Checkpoint,
@@ -102,6 +107,9 @@ class ClockGuard:
 
     op: str
     bound: float
+    within: float | None = None
+    """The ``within`` bound as written, s, when `bound` is its half-frame
+    threshold (for pictures; `bound` decides)."""
 
     def __post_init__(self) -> None:
         if self.op not in ("<=", ">"):
@@ -163,8 +171,8 @@ GOAL_REACHED = 1
 """The location of the goal automaton once the goal is reached."""
 
 
-def _checkpoint(c: Checkpoint) -> PredicateAutomaton:
-    visit, passed = _visit_and_passed(c)
+def _checkpoint(c: Checkpoint, frequency: float) -> PredicateAutomaton:
+    visit, passed = _visit_and_passed(c, frequency)
     return PredicateAutomaton(
         f"checkpoint {c.name}",
         "checkpoint",
@@ -177,17 +185,18 @@ def _checkpoint(c: Checkpoint) -> PredicateAutomaton:
     )
 
 
-def _visit_and_passed(c: Checkpoint) -> tuple[StateFormula, StateFormula]:
+def _visit_and_passed(c: Checkpoint, frequency: float) -> tuple[StateFormula, StateFormula]:
     """When C counts as visited, and when, not visited, it is missed. The two
     never hold together: a visit needs position ≤ end and time ≤ deadline."""
     at = at_checkpoint(c)
     beyond = Cmp("position", ">", c.end)
     if c.deadline is None:
         return at, beyond
-    return _both(at, Cmp("time", "<=", c.deadline)), _either(beyond, Cmp("time", ">", c.deadline))
+    on_time, late = time_test("<=", c.deadline, frequency), time_test(">", c.deadline, frequency)
+    return _both(at, on_time), _either(beyond, late)
 
 
-def _order(mission: Mission) -> PredicateAutomaton:
+def _order(mission: Mission, frequency: float) -> PredicateAutomaton:
     # Location k awaits order[k]; one index per step at most, so a step that
     # completes c_k cannot also count for c_{k+1} (i_k < i_{k+1} strictly).
     n = len(mission.order)
@@ -196,7 +205,7 @@ def _order(mission: Mission) -> PredicateAutomaton:
     locations += [Location("done", accepting=True), Location("violated", rejecting=True)]
     edges = []
     for k, name in enumerate(mission.order):
-        visit, passed = _visit_and_passed(mission.checkpoint(name))
+        visit, passed = _visit_and_passed(mission.checkpoint(name), frequency)
         edges += [Edge(k, k + 1 if k + 1 < n else done, visit), Edge(k, violated, passed)]
     return PredicateAutomaton("order", "order", tuple(locations), tuple(edges))
 
@@ -219,14 +228,18 @@ def _goal(goal: Goal, road: Road) -> PredicateAutomaton:
     )
 
 
-def _budget(budget: Budget) -> list[PredicateAutomaton]:
+def _exceeds(var: str, limit: float, frequency: float) -> StateFormula:
+    return time_test(">", limit, frequency) if var == "time" else Cmp(var, ">", limit)
+
+
+def _budget(budget: Budget, frequency: float) -> list[PredicateAutomaton]:
     limits = [("time", budget.time), ("fuel", budget.fuel)]
     return [
         PredicateAutomaton(
             f"budget.{var}",
             "budget",
             (Location("within", accepting=True), Location("exceeded", rejecting=True)),
-            (Edge(0, 1, Cmp(var, ">", limit)),),
+            (Edge(0, 1, _exceeds(var, limit, frequency)),),
         )
         for var, limit in limits
         if limit is not None
@@ -238,8 +251,8 @@ def _negate(f: StateFormula) -> StateFormula:
     return f.operand if isinstance(f, Neg) else Neg(f)
 
 
-def _rule(rule: RuleSpec) -> PredicateAutomaton:
-    p = rule.pattern
+def _rule(rule: RuleSpec, frequency: float) -> PredicateAutomaton:
+    p = pattern_on_frames(rule.pattern, frequency)
     name = f"rule {rule.name}"
     locations: tuple[Location, ...]
     if isinstance(p, AlwaysP):
@@ -256,8 +269,8 @@ def _rule(rule: RuleSpec) -> PredicateAutomaton:
             Location("expired", rejecting=True),
         )
         edges = (
-            Edge(0, 1, _both(p.formula, Cmp("time", "<=", p.within))),
-            Edge(0, 2, Cmp("time", ">", p.within)),
+            Edge(0, 1, _both(p.formula, time_test("<=", p.within, frequency))),
+            Edge(0, 2, time_test(">", p.within, frequency)),
         )
         return PredicateAutomaton(name, "rule", locations, edges)
     if isinstance(p, BeforeP):
@@ -269,11 +282,11 @@ def _rule(rule: RuleSpec) -> PredicateAutomaton:
         edges = (Edge(0, 1, p.first), Edge(0, 2, _both(p.second, _negate(p.first))))
         return PredicateAutomaton(name, "rule", locations, edges)
     if isinstance(p, WheneverP):
-        return _whenever(name, p)
+        return _whenever(name, p, frequency)
     raise TypeError(f"unknown rule pattern {p!r}")
 
 
-def _whenever(name: str, p: WheneverP) -> PredicateAutomaton:
+def _whenever(name: str, p: WheneverP, frequency: float) -> PredicateAutomaton:
     # One register suffices: r holds the time of the earliest undischarged
     # trigger. Time never decreases, so every later trigger's deadline is no
     # earlier than r + within: a response in time for r is in time for all of
@@ -287,10 +300,15 @@ def _whenever(name: str, p: WheneverP) -> PredicateAutomaton:
         Location("pending"),
         Location("violated", rejecting=True),
     )
+    # j − i ≤ W frames, W = ⌊within·f⌋, read on times in seconds as
+    # (time − r) ≤ (W + ½)/f: exact for times within a quarter frame of frames.
+    bound = p.within
+    if math.isfinite(bound):
+        bound = half_frame(frame_count(bound, frequency), frequency)
     edges = (
         Edge(0, 1, _both(p.trigger, _negate(p.response)), update=Update.SET),
-        Edge(1, 2, _TRUE, ClockGuard(">", p.within)),
-        Edge(1, 0, p.response, ClockGuard("<=", p.within), Update.CLEAR),
+        Edge(1, 2, _TRUE, ClockGuard(">", bound, p.within)),
+        Edge(1, 0, p.response, ClockGuard("<=", bound, p.within), Update.CLEAR),
     )
     return PredicateAutomaton(name, "rule", locations, edges)
 
@@ -298,11 +316,12 @@ def _whenever(name: str, p: WheneverP) -> PredicateAutomaton:
 def components_of(mission: Mission) -> tuple[PredicateAutomaton, ...]:
     """Every predicate automaton of `mission`: checkpoints, order, restricted
     regions, goal, budget, rules, in that order."""
-    parts = [_checkpoint(c) for c in mission.checkpoints]
+    frequency = mission.simulation.frequency
+    parts = [_checkpoint(c, frequency) for c in mission.checkpoints]
     if mission.order:
-        parts.append(_order(mission))
+        parts.append(_order(mission, frequency))
     parts += [_restricted(r, mission.road, mission.vehicle) for r in mission.restricted]
     parts.append(_goal(mission.goal, mission.road))
-    parts += _budget(mission.budget)
-    parts += [_rule(rule) for rule in mission.rules]
+    parts += _budget(mission.budget, frequency)
+    parts += [_rule(rule, frequency) for rule in mission.rules]
     return tuple(parts)

@@ -5,6 +5,12 @@ mission language's meaning and nothing else: no automaton, no state, and no
 code shared with `rtaa.spec.automaton` beyond the formulas' ``holds``. The
 property tests hold the mission automaton to this.
 
+Time is counted in whole frames, as the language defines it: a sample at time
+t is at frame j, the frame nearest t·f (`rtaa.spec.frames.frame_of`), and every
+comparison with a mission time is decided on j in exact rational arithmetic
+(`frame_test`), never on the float t. The automaton reaches the same verdicts
+through float guards at half-frame thresholds; the two do not share that code.
+
 Samples come in non-decreasing mission time. "Passed" is irrevocable: once a
 checkpoint's range or deadline is passed unvisited, a later visit (after
 driving backwards, say) does not count.
@@ -15,7 +21,20 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from rtaa.spec.formula import AlwaysP, BeforeP, EventuallyP, PatternSpec, Sample, WheneverP
+from rtaa.spec.formula import (
+    AlwaysP,
+    BeforeP,
+    Cmp,
+    Conj,
+    Disj,
+    EventuallyP,
+    Neg,
+    PatternSpec,
+    Sample,
+    StateFormula,
+    WheneverP,
+)
+from rtaa.spec.frames import exact, frame_of, frame_test
 from rtaa.spec.mission import Checkpoint, Goal, Mission, RestrictedRegion, Road, VehicleParams
 
 __all__ = ["Verdict", "evaluate"]
@@ -40,7 +59,8 @@ class Verdict:
 
 def evaluate(mission: Mission, samples: Iterable[Sample]) -> Verdict:
     """Judge the finite trace `samples` against `mission`."""
-    trace = tuple(samples)
+    f = mission.simulation.frequency
+    trace = tuple(_Framed(s, frame_of(s.time, f), f) for s in samples)
     results: dict[str, bool] = {}
     for c in mission.checkpoints:
         results[f"checkpoint {c.name}"] = _visited(c, trace)
@@ -48,40 +68,68 @@ def evaluate(mission: Mission, samples: Iterable[Sample]) -> Verdict:
         results["order"] = _in_order([mission.checkpoint(n) for n in mission.order], trace)
     for r in mission.restricted:
         results[f"restricted {r.name}"] = not any(
-            _overlaps(r, mission.road, mission.vehicle, s) for s in trace
+            _overlaps(r, mission.road, mission.vehicle, s.sample) for s in trace
         )
-    results["goal"] = any(_at_goal(mission.goal, mission.road, s) for s in trace)
+    results["goal"] = any(_at_goal(mission.goal, mission.road, s.sample) for s in trace)
     if mission.budget.time is not None:
-        results["budget.time"] = not any(s.time > mission.budget.time for s in trace)
+        limit = mission.budget.time
+        results["budget.time"] = not any(s.at(">", limit) for s in trace)
     if mission.budget.fuel is not None:
-        results["budget.fuel"] = not any(s.fuel > mission.budget.fuel for s in trace)
+        results["budget.fuel"] = not any(s.sample.fuel > mission.budget.fuel for s in trace)
     for rule in mission.rules:
         results[f"rule {rule.name}"] = _holds(rule.pattern, trace)
     return Verdict(results, all(results.values()))
 
 
+@dataclass(frozen=True, slots=True)
+class _Framed:
+    """A sample with its frame index j (at mission time j/f)."""
+
+    sample: Sample
+    frame: int | float
+    """The frame index; a non-finite time is its own (float) frame."""
+    frequency: float
+
+    def at(self, op: str, seconds: float) -> bool:
+        """``time OP seconds`` at this frame, exactly."""
+        return frame_test(self.frame, op, seconds, self.frequency)
+
+    def holds(self, f: StateFormula) -> bool:
+        """`f` here, with its ``time`` atoms decided on the frame."""
+        if isinstance(f, Cmp) and f.var == "time":
+            return self.at(f.op, f.value)
+        if isinstance(f, Neg):
+            return not self.holds(f.operand)
+        if isinstance(f, Conj):
+            return all(self.holds(g) for g in f.operands)
+        if isinstance(f, Disj):
+            return any(self.holds(g) for g in f.operands)
+        return f.holds(self.sample)
+
+
 # --- mission elements ---------------------------------------------------------
 
 
-def _visits(c: Checkpoint, s: Sample) -> bool:
+def _visits(c: Checkpoint, s: _Framed) -> bool:
     """In C's lane and range, no later than its deadline."""
-    on_time = c.deadline is None or s.time <= c.deadline
-    return s.lane == c.lane and c.start <= s.position <= c.end and on_time
+    on_time = c.deadline is None or s.at("<=", c.deadline)
+    p = s.sample
+    return p.lane == c.lane and c.start <= p.position <= c.end and on_time
 
 
-def _passes(c: Checkpoint, s: Sample) -> bool:
+def _passes(c: Checkpoint, s: _Framed) -> bool:
     """Beyond C's range, or later than its deadline."""
-    return s.position > c.end or (c.deadline is not None and s.time > c.deadline)
+    return s.sample.position > c.end or (c.deadline is not None and s.at(">", c.deadline))
 
 
-def _visited(c: Checkpoint, trace: Sequence[Sample]) -> bool:
+def _visited(c: Checkpoint, trace: Sequence[_Framed]) -> bool:
     """Some step visits C, and no earlier step passed it."""
     return any(
         _visits(c, s) and not any(_passes(c, p) for p in trace[:i]) for i, s in enumerate(trace)
     )
 
 
-def _in_order(checkpoints: Sequence[Checkpoint], trace: Sequence[Sample]) -> bool:
+def _in_order(checkpoints: Sequence[Checkpoint], trace: Sequence[_Framed]) -> bool:
     """Steps i_1 < … < i_n visit c_1 … c_n, each i_k the first visit of c_k after
     i_{k-1}, and c_k is not passed in between (while it was the one awaited)."""
     previous = -1
@@ -116,28 +164,32 @@ def _at_goal(goal: Goal, road: Road, s: Sample) -> bool:
 # --- rules ----------------------------------------------------------------------
 
 
-def _holds(pattern: PatternSpec, trace: Sequence[Sample]) -> bool:
+def _holds(pattern: PatternSpec, trace: Sequence[_Framed]) -> bool:
     """The finite-trace meaning of a rule pattern."""
     if isinstance(pattern, AlwaysP):
-        return all(pattern.formula.holds(s) for s in trace)
+        return all(s.holds(pattern.formula) for s in trace)
     if isinstance(pattern, EventuallyP):
         within = pattern.within
-        return any(pattern.formula.holds(s) and (within is None or s.time <= within) for s in trace)
+        return any(
+            s.holds(pattern.formula) and (within is None or s.at("<=", within)) for s in trace
+        )
     if isinstance(pattern, BeforeP):
         first, second = pattern.first, pattern.second
         return all(
-            any(first.holds(p) for p in trace[: j + 1])
+            any(p.holds(first) for p in trace[: j + 1])
             for j, s in enumerate(trace)
-            if second.holds(s)
+            if s.holds(second)
         )
     if isinstance(pattern, WheneverP):
-        trigger, response, within = pattern.trigger, pattern.response, pattern.within
+        trigger, response = pattern.trigger, pattern.response
+        # j − i ≤ within·f, in exact arithmetic (the frames the bound covers).
+        covered = exact(pattern.within) * exact(trace[0].frequency) if trace else 0
         return all(
             any(
-                response.holds(trace[j]) and trace[j].time - s.time <= within
+                trace[j].holds(response) and trace[j].frame - s.frame <= covered
                 for j in range(i, len(trace))
             )
             for i, s in enumerate(trace)
-            if trigger.holds(s)
+            if s.holds(trigger)
         )
     raise TypeError(f"unknown rule pattern {pattern!r}")

@@ -7,8 +7,11 @@ finite traces meant to exercise that mission: values are biased to the
 mission's own landmarks (region bounds, deadlines, budget limits, the constants
 its rules compare with), exactly and one floating-point step to either side,
 so visits, misses, restricted entries and deadline crossings are common rather
-than lucky. Time never decreases; positions mostly increase; ``y`` stays
-within half a lane of ``lane × lane_width``.
+than lucky. Times fall on simulation frames (steps are frames): the frame
+nearest the drawn time, written j/f or j·(1/f) — the float a simulator that
+multiplies by the frame length computes, one ulp off j/f. Time never
+decreases; positions mostly increase; ``y`` stays within half a lane of
+``lane × lane_width``.
 """
 
 from __future__ import annotations
@@ -375,6 +378,15 @@ def _waypoint(
     return position, low + _below(draw, high - low + 1)
 
 
+def _on_frame(draw: st.DrawFn, mission: Mission, time: float) -> float:
+    """The time of the frame nearest `time`, as j/f or as j·(1/f)."""
+    f = mission.simulation.frequency
+    if not math.isfinite(time):
+        return time
+    j = round(time * f)
+    return j / f if draw(_MAYBE) else j * (1.0 / f)
+
+
 def _top(draw: st.DrawFn, marks: Sequence[float], scale: float) -> float:
     # The largest value a trace reaches: at, just beside or away from a limit,
     # so that about half the traces cross each one.
@@ -389,6 +401,16 @@ def _rising(draw: st.DrawFn, marks: Sequence[float], top: float, size: int) -> l
     below = [m for m in marks if 0.0 <= m <= top] + [top]
     values = [min(max(_near(draw, below, 0.0, top), 0.0), top) for _ in range(size - 1)]
     return [*sorted(values), top]
+
+
+def _frames_rising(draw: st.DrawFn, mission: Mission, times: list[float]) -> list[float]:
+    # j/f and j·(1/f) may differ by an ulp either way: keep the snapped times
+    # non-decreasing.
+    out: list[float] = []
+    for t in times:
+        snapped = _on_frame(draw, mission, t)
+        out.append(max(snapped, out[-1]) if out else snapped)
+    return out
 
 
 def _others(draw: st.DrawFn, marks: dict[str, list[float]]) -> dict[str, float]:
@@ -419,7 +441,7 @@ def samples(draw: st.DrawFn, mission: Mission) -> Sample:
     """One instant near `mission`'s landmarks, with ``y`` consistent with ``lane``."""
     marks = _landmarks(mission)
     position, lane = _waypoint(draw, _targets(mission))
-    time = _top(draw, marks["time"], _TIME_SCALE)
+    time = _on_frame(draw, mission, _top(draw, marks["time"], _TIME_SCALE))
     fuel = _top(draw, marks["fuel"], _FUEL_SCALE)
     y = _lateral(draw, mission, lane)
     return Sample(time, position, lane, y, fuel=fuel, **_others(draw, marks))
@@ -441,7 +463,8 @@ def traces(draw: st.DrawFn, mission: Mission, max_size: int = 10) -> list[Sample
     if _below(draw, 10) > 0:
         waypoints.sort()
     n = len(waypoints)
-    times = _rising(draw, marks["time"], _top(draw, marks["time"], _TIME_SCALE), n)
+    rising = _rising(draw, marks["time"], _top(draw, marks["time"], _TIME_SCALE), n)
+    times = _frames_rising(draw, mission, rising)
     fuel = _rising(draw, marks["fuel"], _top(draw, marks["fuel"], _FUEL_SCALE), n)
     trace = []
     for (position, lane), time, used in zip(waypoints, times, fuel, strict=True):
