@@ -15,6 +15,7 @@ from typing import Any
 
 from rtaa.spec import ast
 from rtaa.spec.diagnostics import Diagnostic, did_you_mean
+from rtaa.spec.limits import block_of, out_of_range
 from rtaa.spec.units import DIMENSIONS, UNITS, example, to_si, units_of
 
 __all__ = ["Checker", "Field", "define_once", "read_block"]
@@ -211,7 +212,8 @@ def read_block(
             )
             continue
         value = _convert(checker, stmt, spec, key)
-        out[key] = (_bounded(checker, stmt, spec, key, value), node)
+        value = _bounded(checker, stmt, spec, key, value)
+        out[key] = (_in_range(checker, stmt, what, key, value), node)
     for key, spec in fields.items():
         misspelt = any(did_you_mean(u, [key]) for u in unknown)  # already has a hint
         if spec.required and key not in out and not misspelt:
@@ -238,6 +240,17 @@ def _bounded(checker: Checker, stmt: ast.Statement, spec: Field, key: str, value
         checker.error("E-RANGE", stmt, f"'{key}' must not be negative, found {value:g}")
         return None
     return value
+
+
+def _in_range(checker: Checker, stmt: ast.Statement, what: str, key: str, value):
+    """`value`, or None after an E-RANGE when it lies outside `rtaa.spec.limits.LIMITS`."""
+    if value is None:
+        return None
+    reason = out_of_range(block_of(what), key, value)
+    if reason is None:
+        return value
+    checker.error("E-RANGE", stmt, reason, "the ranges are listed in docs/language.md")
+    return None
 
 
 def _key(stmt: ast.Statement) -> tuple[str, ast.Node]:

@@ -19,6 +19,7 @@ from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
 from rtaa.spec.parser import parse_text, read_source
+from rtaa.spec.runnable import fault_spans
 from rtaa.spec.schedules import ScheduleCompiler
 from rtaa.spec.schema import CHECKPOINT, FALLBACK, FALLBACK_KINDS, RESTRICTED, SECTIONS
 
@@ -105,6 +106,7 @@ class _MissionCompiler:
                 f"'{missions[0].name.name}' is already defined at line {missions[0].span.line}",
             )
         decl = missions[0]
+        self.spans.update(fault_spans(tree))
         mission = self._mission(decl)
         schedules = ScheduleCompiler(self.checker, self.formulas, self.declared).schedules(
             tree, decl

@@ -49,6 +49,9 @@ CODES: dict[str, str] = {
     "W-GOAL-RESTRICTED": "the goal overlaps a restricted region",
     "W-HORIZON": "the monitor looks ahead less than the time to brake from the speed limit",
     "W-UNUSED": "a fault schedule names no fault, or a block is empty",
+    "W-INERT": "a fault can never fire, or fires only when it can change nothing",
+    "W-START": "the start state is implausible: speed far above the limit, a window "
+    "it cannot meet",
 }
 """Every diagnostic code rtaa emits, with what it means."""
 
@@ -119,7 +122,10 @@ def _caret_block(diag: Diagnostic, lines: Sequence[str]) -> list[str]:
     span = diag.span
     if not 1 <= span.line <= len(lines):
         return []
-    text = lines[span.line - 1].rstrip("\r\n").expandtabs(1)
+    # Characters that would move the cursor (form feed, U+2028, …) print as a
+    # space: one column each, so the caret stays under its span.
+    raw = lines[span.line - 1].rstrip("\r").expandtabs(1)
+    text = "".join(c if c.isprintable() else " " for c in raw)
     number = str(span.line)
     pad = " " * len(number)
     start = max(span.column, 1)
@@ -133,7 +139,10 @@ def _caret_block(diag: Diagnostic, lines: Sequence[str]) -> list[str]:
 
 def render(diagnostics: Iterable[Diagnostic], source: str | None) -> str:
     """Diagnostics as a compiler prints them, with the source line and a caret."""
-    lines = source.splitlines() if source is not None else []
+    # Split where the lexer counts lines, at "\n" only: str.splitlines() also
+    # breaks at form feeds, vertical tabs, U+0085, U+2028 …, which the lexer
+    # reads as ordinary characters, and the caret would land on the wrong line.
+    lines = source.split("\n") if source is not None else []
     out: list[str] = []
     for d in diagnostics:
         out.append(f"{d.span}: {d.severity.value}[{d.code}]: {d.message}")

@@ -29,6 +29,7 @@ import math
 from rtaa.spec.lint import Finding, lint
 from rtaa.spec.mission import Mission
 from rtaa.spec.obligations import Obligation, Progress, impossible, span
+from rtaa.spec.runnable import runnable
 from rtaa.spec.visits import MAX_ENUMERATED, MAX_ORDERS, Plan, Stop, VisitPlans, lane_band
 
 __all__ = [
@@ -84,7 +85,7 @@ class FeasibilityBound:
         self._limit = road.speed_limit
         # Seconds per metre of lateral travel: a lane width takes ≥ lane_change_time.
         self._lateral = max(vehicle.lane_change_time, 0.0) / road.lane_width
-        self._lane_bands = {i: lane_band(road, i, i) for i in range(road.lanes)}
+        self._lane_bands = road  # one lane's band is computed when asked: no per-lane table
         self._goal = goal
         self._goal_band = lane_band(road, *goal.lanes) if goal.lanes else (-_INF, _INF)
         self._visits = VisitPlans(mission, max_enumerated)
@@ -154,7 +155,10 @@ class FeasibilityBound:
             return impossible("state", f"the state is not finite: {p}")
         v_max = max(self._limit, p.speed)
         k = self._lateral
-        low0, high0 = self._lane_bands.get(p.lane, (-_INF, _INF)) if p.y is None else (p.y, p.y)
+        road = self._lane_bands
+        on_road = isinstance(p.lane, int) and 0 <= p.lane < road.lanes
+        band = lane_band(road, p.lane, p.lane) if on_road else (-_INF, _INF)
+        low0, high0 = band if p.y is None else (p.y, p.y)
         goal = self._goal
         far = max(x, goal.start)
         for stop in plan.stops:
@@ -308,12 +312,13 @@ def is_feasible(mission: Mission, progress: Progress) -> bool:
 
 def analyse(mission: Mission) -> tuple[Finding, ...]:
     """Everything `rtaa check` reports about a compiled mission: the E-INFEASIBLE
-    obligations from the start state, then the warnings of `rtaa.spec.lint.lint`."""
+    obligations from the start state, then the warnings of `rtaa.spec.lint.lint`,
+    then what `rtaa.spec.runnable` finds (a spec check accepts must run)."""
     found = []
     for o in lower_bound(mission, Progress.at_start(mission)):
         if not o.margin >= 0:
             found.append(Finding("E-INFEASIBLE", o.subject, o.message, _hint(mission, o)))
-    return (*found, *lint(mission))
+    return (*found, *lint(mission), *runnable(mission))
 
 
 def _hint(mission: Mission, o: Obligation) -> str | None:

@@ -14,6 +14,8 @@ A warning is given only when it is certain; "unknown" is always a safe answer.
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -33,9 +35,9 @@ from rtaa.spec.formula import (
     StateFormula,
     WheneverP,
 )
-from rtaa.spec.mission import Mission, RestrictedRegion
+from rtaa.spec.mission import Mission
 
-__all__ = ["MAX_CASES", "Finding", "lint"]
+__all__ = ["MAX_CASES", "Finding", "lint", "truth_in"]
 
 MAX_CASES = 2_000
 """Most sub-domains the vacuity check evaluates per formula before it answers
@@ -266,6 +268,12 @@ class _Domains:
             return None
 
 
+def truth_in(mission: Mission, f: StateFormula, **narrow: tuple[float, float]) -> Truth:
+    """The value of `f` in every state `mission` allows, with each named variable
+    narrowed to a closed interval: True, False, or None when not certain."""
+    return _Domains.of(mission).truth(f, **{k: _Interval(*v) for k, v in narrow.items()})
+
+
 # --- W-VACUOUS -------------------------------------------------------------------
 
 def _vacuous(mission: Mission) -> Iterator[Finding]:
@@ -335,25 +343,37 @@ def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
 _Stretches = list[tuple[float, float]]
 
 
-def _intersect(a: _Stretches, b: _Stretches) -> _Stretches:
-    return [(max(lo1, lo2), min(hi1, hi2)) for lo1, hi1 in a for lo2, hi2 in b
-            if max(lo1, lo2) <= min(hi1, hi2)]
+def _covers(bands: list[tuple[int, int]], last: int) -> bool:
+    """The lane ranges `bands` together cover every lane 0 .. last."""
+    reach = -1
+    for low, high in sorted(bands):
+        if low > reach + 1:
+            return False
+        reach = max(reach, high)
+    return reach >= last
 
 
-def _closes(region: RestrictedRegion, lane: int) -> bool:
-    return region.lanes[0] <= lane <= region.lanes[1]
+def _closed(mission: Mission) -> _Stretches:
+    """Where every lane is restricted, without one pass per lane: which regions
+    cover a position changes only at their ends, so probing each end and a
+    point between neighbouring ends decides every position."""
+    regions, last = mission.restricted, mission.road.lanes - 1
+    cuts = sorted({x for r in regions for x in (r.start, r.end)})
+    pieces = [(c, c) for c in cuts] + list(itertools.pairwise(cuts))
+    closed = []
+    for low, high in pieces:
+        probe = low if low == high else low + (high - low) / 2
+        if _covers([r.lanes for r in regions if r.start <= probe <= r.end], last):
+            closed.append((low, high))
+    return _merge(closed)
 
 
 def _blocked(mission: Mission) -> Iterator[Finding]:
     """Stretches between the start and the goal where every lane is restricted:
     the vehicle must pass every position there, and its footprint is on some lane."""
     regions = mission.restricted
-    closed: list[tuple[float, float]] | None = None
-    for lane in range(mission.road.lanes):
-        here = _merge([(r.start, r.end) for r in regions if _closes(r, lane)])
-        closed = here if closed is None else _intersect(closed, here)
     start, goal = mission.start.position, mission.goal.start
-    for low, high in closed or []:
+    for low, high in _closed(mission):
         if high < start or low > goal:
             continue
         names = [r.name for r in regions if r.start <= high and r.end >= low]
@@ -397,6 +417,9 @@ def _horizon(mission: Mission) -> Iterator[Finding]:
         )
 
 
-def _ceil_div(a: float, b: float) -> int:
-    n = int(a // b)
+def _ceil_div(a: float, b: float) -> int | float:
+    q = a // b
+    if not math.isfinite(q):
+        return q  # a step so small the horizon is beyond counting
+    n = int(q)
     return n if n * b >= a else n + 1

@@ -8,9 +8,13 @@ deeper than `MAX_NESTING` an ``E-LIMIT`` one, checked before any recursion;
 
 from __future__ import annotations
 
+import errno
 import math
+import os
 import re
+import stat
 import sys
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -272,28 +276,77 @@ def read_source(path: str | Path) -> str:
         return SpecError([Diagnostic("E-IO", point(name, 1, 1), message, hint)])
 
     try:
-        if path.is_dir():
-            raise fail("is a directory, not a .mission file")
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise fail(f"file is {size} bytes; the limit is {MAX_FILE_BYTES}")
-        data = path.read_bytes()
+        data = read_bounded(path, MAX_FILE_BYTES)
+    except IsADirectoryError:
+        raise fail("is a directory, not a .mission file") from None
     except FileNotFoundError:
         raise fail("no such file") from None
     except PermissionError:
         raise fail("permission denied") from None
     except OSError as err:
         raise fail(f"cannot read: {err.strerror or err}") from None
+    if data is None:
+        raise fail(f"file is larger than the limit of {MAX_FILE_BYTES} bytes")
+    return decode_source(data, name)
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes | None:
+    """At most `limit` bytes of the file at `path`, or None if it holds more.
+
+    Whatever the file reports: ``/dev/zero`` reports size 0 and never ends, so
+    the read itself is bounded. A FIFO is opened without blocking (a FIFO with
+    no writer reads as empty instead of waiting for one forever); a directory
+    raises `IsADirectoryError`. ``-`` reads standard input.
+    """
+    if str(path) == "-":
+        return _bounded(sys.stdin.buffer.read, limit)
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError(errno.EISDIR, "is a directory", str(path))
+        if not stat.S_ISREG(mode):
+            os.set_blocking(fd, True)  # opened without waiting; now read what comes
+        return _bounded(lambda n: os.read(fd, n), limit)
+    finally:
+        os.close(fd)
+
+
+def _bounded(read: Callable[[int], bytes], limit: int) -> bytes | None:
+    chunks: list[bytes] = []
+    total = 0
+    while total <= limit:
+        chunk = read(min(1 << 16, limit + 1 - total))
+        if not chunk:
+            break
+        chunks.append(chunk)
+        total += len(chunk)
+    return None if total > limit else b"".join(chunks)
+
+
+def decode_source(data: bytes, name: str) -> str:
+    """The text of a spec's bytes, or `SpecError` (E-IO): binary, not UTF-8,
+    CR-only line ends, or empty."""
+
+    def fail(message: str, hint: str | None = None) -> SpecError:
+        return SpecError([Diagnostic("E-IO", point(name, 1, 1), message, hint)])
+
     if b"\x00" in data:
         raise fail("binary file (contains NUL bytes)")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
-        line, col = line_col(data[: err.start].decode("utf-8", "replace"), err.start)
+        before = data[: err.start].decode("utf-8", "replace")
+        line, col = line_col(before, len(before))  # columns in characters, not bytes
         raise SpecError(
             [Diagnostic("E-IO", point(name, line, col), "file is not valid UTF-8")]
         ) from None
     text = text.removeprefix("\ufeff")
+    if "\r" in text and "\n" not in text:
+        raise fail(
+            "line ends are CR only (old Mac style); rtaa reads LF or CR LF line ends",
+            "convert the file, e.g. with: tr '\\r' '\\n'",
+        )
     if not text.strip():
         raise fail("file is empty", "a file holds one 'mission' block")
     return text
