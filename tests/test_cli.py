@@ -81,7 +81,7 @@ def test_huge_file_is_refused(tmp_path):
     big = tmp_path / "big.mission"
     big.write_text("# padding\n" * 120_000)
     code, out = rtaa("check", str(big))
-    assert code == 2 and "limit is 1000000" in out
+    assert code == 2 and "limit of 1000000 bytes" in out
 
 
 def test_bad_format_option_is_a_usage_error():

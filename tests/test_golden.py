@@ -18,6 +18,13 @@ GOLDEN = Path(__file__).resolve().parent / "golden"
 
 EXPECTED: dict[str, list[tuple[str, int, int]]] = {
     "conflict_checkpoint_in_restricted": [("E-CONFLICT", 4, 16)],
+    "inert_fault_beyond_road": [("W-INERT", 11, 11)],
+    "inert_fault_after_target": [("W-INERT", 11, 11)],
+    "start_far_above_limit": [("W-START", 3, 35)],
+    "range_step_not_whole_frames": [("E-RANGE", 7, 27)],
+    "range_lanes_too_many": [("E-RANGE", 2, 12)],
+    "range_overflow_after_conversion": [("E-RANGE", 2, 28)],
+    "conflict_start_in_restricted": [("E-CONFLICT", 3, 5)],
     "duplicate_fault": [("E-DUPLICATE", 13, 11)],
     "duplicate_in_order": [("E-DUPLICATE", 8, 21)],
     "duplicate_region": [("E-DUPLICATE", 6, 16)],

@@ -4,9 +4,13 @@
 ``cc`` and loads it (`casadi.external`). Building takes seconds, so the library
 is kept in a cache directory under the hash of its source and flags
 (`cache_directory`): the next process — a campaign worker, the next test run —
-loads it at once. Without a usable cache it is built in a temporary directory
-that is removed once the library is loaded; nothing is written to the working
-directory.
+loads it at once. The cache is not trusted blindly: a SHA-256 of each library
+is recorded beside it (``NAME.so.sha256``) and checked before the library is
+loaded, and what is loaded is a private copy of the checked bytes; a library
+that fails the check is rebuilt. Without a usable cache (none configured, or
+one that cannot be written, which is said once on stderr) it is built in a
+private temporary directory that is removed once the library is loaded;
+nothing is written to the working directory.
 """
 
 from __future__ import annotations
@@ -14,14 +18,14 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
-import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["COMPILER_FLAGS", "cache_directory", "compile_function"]
+__all__ = ["COMPILER_FLAGS", "CompilerUnavailable", "cache_directory", "compile_function"]
 
 # CasADi's helpers (casadi_sq, casadi_fmax, ...) are global functions of the
 # shared library, so under -fPIC every use is a call through the PLT;
@@ -66,34 +70,98 @@ def _generate(function: ca.Function, directory: Path) -> Path:
     return source
 
 
+class CompilerUnavailable(FileNotFoundError):
+    """Raised when the C compiler (``$CC``, else ``cc``) cannot be run at all."""
+
+
 def _compiler() -> str:
     return os.environ.get("CC", "cc")
 
 
 def _build(source: Path, library: Path, flags: tuple[str, ...]) -> None:
-    subprocess.run(
-        [_compiler(), *flags, "-fPIC", "-shared", str(source), "-o", str(library), "-lm"],
-        check=True, capture_output=True,
-    )
+    command = [_compiler(), *flags, "-fPIC", "-shared", str(source), "-o", str(library), "-lm"]
+    try:
+        subprocess.run(command, check=True, capture_output=True)
+    except FileNotFoundError as err:
+        raise CompilerUnavailable(
+            err.errno, f"no C compiler: {_compiler()!r} was not found (set CC, or install cc)",
+            _compiler(),
+        ) from None
 
 
-def _cached(cache: Path, name: str, source: Path, flags: tuple[str, ...], scratch: Path) -> Path:
-    """The cached library of `source`, built first when missing. Its name hashes
-    everything the machine code depends on: source, flags, compiler, machine, CasADi."""
+_warned: set[str] = set()
+
+
+def _not_cached(cache: Path, why: str) -> None:
+    """Say once per process, on stderr, that the cache is not used, and why."""
+    if str(cache) not in _warned:
+        _warned.add(str(cache))
+        print(f"rtaa: not using the kernel cache {cache}: {why}; building privately",
+              file=sys.stderr)
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _verified(library: Path) -> bytes | None:
+    """The bytes of `library` if its recorded content hash matches them, else None."""
+    record = library.with_name(library.name + ".sha256")
+    try:
+        data, expected = library.read_bytes(), record.read_text().strip()
+    except OSError:
+        return None
+    return data if _digest(data) == expected else None
+
+
+def _store(library: Path, data: bytes) -> None:
+    """Write `data` and its content hash into the cache, each atomically, so
+    concurrent workers never see a half-written file."""
+    library.parent.mkdir(parents=True, exist_ok=True)
+    record = library.with_name(library.name + ".sha256")
+    for path, content in ((record, _digest(data).encode()), (library, data)):
+        staged = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        staged.write_bytes(content)
+        os.replace(staged, path)
+
+
+def _key(source: Path, flags: tuple[str, ...]) -> str:
+    """A hash of everything the machine code depends on: source, flags,
+    compiler, machine, CasADi."""
     key = [source.read_bytes(), *(f.encode() for f in (
         " ".join(flags), _compiler(), platform.machine(), ca.CasadiMeta.version(),
     ))]
-    digest = hashlib.sha256(b"\0".join(key)).hexdigest()[:20]
-    library = cache / f"{name}-{digest}.so"
-    if not library.exists():
-        cache.mkdir(parents=True, exist_ok=True)
-        partial = scratch / library.name
-        _build(source, partial, flags)
-        # Atomic, so that concurrent workers never load a half-written file.
-        staged = library.with_name(f"{library.name}.{os.getpid()}.tmp")
-        shutil.move(partial, staged)
-        os.replace(staged, library)
-    return library
+    return hashlib.sha256(b"\0".join(key)).hexdigest()[:20]
+
+
+def _load_private(name: str, data: bytes, scratch: Path) -> ca.Function:
+    """Load `data` from a private copy: the bytes whose hash was checked are the
+    bytes loaded, whatever happens to the cache meanwhile."""
+    private = scratch / f"{name}.loaded.so"
+    private.write_bytes(data)
+    return ca.external(name, str(private))
+
+
+def _from_cache(cache: Path, name: str, source: Path, flags: tuple[str, ...],
+                scratch: Path) -> ca.Function:
+    """The Function from the cache, built into it first when missing or when the
+    cached file fails its hash; None (after saying so once) when the cache
+    cannot be written (the library is then the one built privately)."""
+    library = cache / f"{name}-{_key(source, flags)}.so"
+    data = _verified(library)
+    if data is not None:
+        try:
+            return _load_private(name, data, scratch)
+        except RuntimeError:
+            pass  # verified but does not load here (a foreign machine): rebuild
+    partial = scratch / library.name
+    _build(source, partial, flags)
+    built = partial.read_bytes()
+    try:
+        _store(library, built)
+    except OSError as err:
+        _not_cached(cache, err.strerror or str(err))  # built privately all the same
+    return _load_private(name, built, scratch)
 
 
 def compile_function(
@@ -102,7 +170,9 @@ def compile_function(
     """`function` as generated C built by the system compiler (``$CC``, else ``cc``),
     loaded from the cache directory when it was built before.
 
-    Raises subprocess.CalledProcessError when the compiler fails.
+    A cached library is loaded only when the content hash recorded beside it
+    matches; otherwise it is rebuilt. Raises `CompilerUnavailable` when there is
+    no compiler, subprocess.CalledProcessError when the compiler fails.
     """
     name = function.name()
     with tempfile.TemporaryDirectory(prefix="rtaa_codegen_") as scratch:
@@ -110,17 +180,7 @@ def compile_function(
         source = _generate(function, directory)
         cache = cache_directory()
         if cache is not None:
-            library: Path | None = None
-            try:
-                library = _cached(cache, name, source, flags, directory)
-                return ca.external(name, str(library))
-            except OSError:
-                pass  # an unwritable cache: build in the scratch directory instead
-            except RuntimeError:
-                # A cached file that does not load (truncated, foreign): replace it.
-                if library is not None:
-                    library.unlink(missing_ok=True)
-                    return ca.external(name, str(_cached(cache, name, source, flags, directory)))
+            return _from_cache(cache, name, source, flags, directory)
         partial = directory / f"{name}.so"
         _build(source, partial, flags)
         # Loaded now; the file may go with the scratch directory.

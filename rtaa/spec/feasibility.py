@@ -235,7 +235,11 @@ class FeasibilityBound:
             return per_metre * distance
         # Products, not powers: the compiled twin evaluates exactly these operations.
         cube, square = distance * distance * distance, duration * duration
-        return idle * duration + per_metre * distance + drag * cube / square
+        # x/0 as IEEE (and the compiled twin) has it: inf, or nan for 0/0; a
+        # budget of no time left is a bound, not a ZeroDivisionError.
+        pull = drag * cube
+        drag_term = pull / square if square else (math.inf if pull > 0 else math.nan)
+        return idle * duration + per_metre * distance + drag_term
 
     def _needs(self, p: Progress) -> tuple[list[float], float, float] | Obligation:
         """The earliest times per checkpoint index, the earliest goal time and the
