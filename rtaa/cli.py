@@ -1,8 +1,10 @@
 """The `rtaa` command line: check, fmt, graph, run (and bench as it lands).
 
 Exit codes, for every command: 0 success (warnings allowed), 1 the input has
-errors (or, for ``fmt --check``, would be reformatted), 2 usage error or an
-unreadable file, 3 an internal error (a bug in rtaa: please report it).
+errors (or, for ``fmt --check``, would be reformatted), 2 usage error, an
+unreadable file or an error of the environment (a full disk, an unwritable
+place, no C compiler), 3 an internal error (a bug in rtaa: please report it),
+130 interrupted.
 No input makes rtaa print a Python traceback; set ``RTAA_DEBUG=1`` to see one
 for an internal error.
 """
@@ -12,20 +14,22 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import subprocess
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
+from rtaa.outputs import Interrupted, environment_message, output_problem, seed_problem, write_text
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import CheckResult, check_file
 from rtaa.spec.diagnostics import SpecError, did_you_mean, render
 from rtaa.spec.dot import to_dot
 from rtaa.spec.feasibility import Progress, lower_bound
 from rtaa.spec.format import format_text
+from rtaa.spec.limits import MAX_HORIZON
 from rtaa.spec.parser import read_source
 
 __all__ = ["app", "main"]
@@ -40,6 +44,23 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"rtaa {version('rtaa')}")
+        raise typer.Exit(EXIT_OK)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
+    """Mission-level runtime assurance for autonomous driving."""
+
 
 Files = Annotated[
     list[Path], typer.Argument(help="One or more .mission files.", show_default=False)
@@ -132,7 +153,12 @@ def fmt(
             typer.echo(f"would reformat {path}")
             code = max(code, EXIT_ERRORS)
         else:
-            _write_atomically(path, formatted)
+            try:
+                _write_atomically(path, formatted)
+            except OSError as err:
+                _say(f"cannot rewrite {path}: {environment_message(err)}")
+                code = max(code, EXIT_USAGE)
+                continue
             typer.echo(f"reformatted {path}")
     raise typer.Exit(code)
 
@@ -153,7 +179,10 @@ def graph(
     if output is None:
         typer.echo(dot)
     else:
-        _write_atomically(output, dot)
+        try:
+            _write_atomically(output, dot)
+        except OSError as err:
+            _usage(f"cannot write {output}: {environment_message(err)}")
 
 
 @app.command()
@@ -215,8 +244,14 @@ def run(
     for name, value in (("--steps", steps), ("--horizon", horizon)):
         if value is not None and value < 1:
             _usage(f"{name} must be at least 1, found {value}")
+    if horizon is not None and horizon > MAX_HORIZON:
+        _usage(f"--horizon must be at most {MAX_HORIZON}, found {horizon}")
+    if (problem := seed_problem(seed)) is not None:
+        _usage(problem)
+    if trace is not None and (problem := output_problem(trace, "the trace")) is not None:
+        _usage(problem)
     if video is not None:
-        problem = _video_problem(video)
+        problem = _video_problem(video) or output_problem(video, "the video")
         if problem:
             _usage(problem)
     settings = sim.RunSettings(
@@ -261,6 +296,7 @@ def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bo
     from rtaa.sim.trace import TraceWriter
 
     frames: list[Any] = []
+    decisions, failed = [0], [False]
     console = Console(stderr=True)
     try:
         writer = TraceWriter(trace) if trace is not None else None
@@ -271,7 +307,12 @@ def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bo
 
         def on_step(record: Any) -> None:
             if writer is not None:
-                writer.write(record)
+                try:
+                    writer.write(record)
+                except OSError as err:
+                    failed[0] = True
+                    _usage(f"cannot write the trace {trace}: {environment_message(err)}")
+            decisions[0] += 1
             if video is not None:
                 frames.append(episode.render())
             bar.advance(task)
@@ -282,12 +323,23 @@ def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bo
 
         try:
             outcome = episode.run(on_step, on_start=on_start)
+        except KeyboardInterrupt:
+            raise Interrupted(decisions[0], writer is not None) from None
         finally:
             if writer is not None:
-                writer.close()
+                _close(writer, trace, reported=failed[0])
     if video is not None:
         _write_video(video, frames, fps=float(episode.world.metadata.get("render_fps", 2)))
     return outcome
+
+
+def _close(writer: Any, trace: Path | None, reported: bool) -> None:
+    """Close the trace; a failure to flush it is reported unless a write's already was."""
+    try:
+        writer.close()
+    except OSError as err:
+        if not reported:
+            _usage(f"cannot write the trace {trace}: {environment_message(err)}")
 
 
 def _write_video(path: Path, frames: list[Any], fps: float) -> None:
@@ -306,20 +358,16 @@ def _write_video(path: Path, frames: list[Any], fps: float) -> None:
 
 
 def _write_atomically(path: Path, text: str) -> None:
-    """Replace `path` with `text` so a crash never leaves half a file."""
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Replace `path` with `text` (see `rtaa.outputs.write_text`)."""
+    write_text(path, text)
+
+
+def _say(message: str) -> None:
+    typer.echo(f"rtaa: error: {message}", err=True)
 
 
 def _usage(message: str) -> None:
-    typer.echo(f"rtaa: error: {message}", err=True)
+    _say(message)
     raise typer.Exit(EXIT_USAGE)
 
 
@@ -329,15 +377,25 @@ def main() -> None:
         app()
     except SystemExit:
         raise
-    except KeyboardInterrupt:
-        typer.echo("rtaa: interrupted", err=True)
+    except KeyboardInterrupt as err:
+        message = err.message() if isinstance(err, Interrupted) else "interrupted"
+        typer.echo(f"rtaa: {message}", err=True)
         sys.exit(130)
+    except OSError as err:  # the environment's, not rtaa's: a full disk, a read-only place
+        if os.environ.get("RTAA_DEBUG"):
+            raise
+        typer.echo(f"rtaa: error: {environment_message(err)}", err=True)
+        sys.exit(EXIT_USAGE)
+    except subprocess.CalledProcessError as err:
+        typer.echo(f"rtaa: error: the C compiler failed (exit {err.returncode})", err=True)
+        sys.exit(EXIT_USAGE)
     except Exception as err:  # a bug: report it without a traceback wall
         if os.environ.get("RTAA_DEBUG"):
             raise
+        detail = " ".join(str(err).split())  # one line, whatever the message holds
         typer.echo(
-            f"rtaa: internal error: {type(err).__name__}: {err}\n"
-            "This is a bug in rtaa; rerun with RTAA_DEBUG=1 to see the traceback.",
+            f"rtaa: internal error: {type(err).__name__}: {detail} (a bug in rtaa; "
+            "RTAA_DEBUG=1 shows the traceback)",
             err=True,
         )
         sys.exit(EXIT_INTERNAL)
