@@ -324,7 +324,10 @@ def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bo
         try:
             outcome = episode.run(on_step, on_start=on_start)
         except KeyboardInterrupt:
-            raise Interrupted(decisions[0], writer is not None) from None
+            # Said here: the command-line framework swallows a KeyboardInterrupt silently.
+            stop = Interrupted(decisions[0], writer is not None)
+            typer.echo(f"rtaa: {stop.message()}", err=True)
+            raise typer.Exit(130) from None
         finally:
             if writer is not None:
                 _close(writer, trace, reported=failed[0])
