@@ -194,7 +194,8 @@ def run(
     seed: Annotated[int, typer.Option("--seed", help="Episode seed (traffic, fault timing).")] = 0,
     steps: Annotated[
         int | None,
-        typer.Option("--steps", help="Decision steps [default: until the episode ends, ≤ 60]."),
+        typer.Option("--steps", help="Decision steps [default: until the episode ends, "
+                     "at most the mission's step limit (1.5 × its time budget)]."),
     ] = None,
     monitor: Annotated[str, typer.Option("--monitor", help="A registered monitor.")] = "none",
     horizon: Annotated[

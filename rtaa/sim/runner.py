@@ -28,6 +28,7 @@ from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS
 from rtaa.sim.trace import StepRecord
+from rtaa.sim.world import default_decisions
 from rtaa.spec.mission import FaultSchedule, Mission
 
 __all__ = [
@@ -41,7 +42,8 @@ __all__ = [
 ]
 
 DEFAULT_STEPS = 60
-"""Decision steps of an episode when none are given (it may end earlier)."""
+"""A round number of decisions for callers that want one; an episode's default
+limit comes from its mission (`rtaa.sim.world.default_decisions`)."""
 
 def available_monitors() -> tuple[str, ...]:
     """Names of every registered monitor, the shipped ones included."""
@@ -92,7 +94,8 @@ class RunSettings:
     seed: int = 0
     """Episode seed: traffic and randomized fault activation."""
     steps: int | None = None
-    """Most decision steps; None: until the episode ends, at most `DEFAULT_STEPS`."""
+    """Most decision steps; None: until the episode ends, at most the mission's
+    step limit (`rtaa.sim.world.default_decisions`, from its time budget)."""
     monitor: str = "none"
     """A registered monitor's name."""
     horizon: int | None = None
@@ -176,7 +179,7 @@ class Episode:
         env = MonitorShield(env, self._monitor())
         self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
         self.planner = PLANNERS[settings.planner](mission)
-        self.limit = settings.steps if settings.steps is not None else DEFAULT_STEPS
+        self.limit = settings.steps if settings.steps is not None else default_decisions(mission)
 
     def _monitor(self) -> Monitor:
         name, horizon = self.settings.monitor, self.settings.horizon

@@ -27,6 +27,7 @@ __all__ = [
     "ROAD_NODES",
     "SPEED_CAP",
     "build_road",
+    "default_decisions",
     "frames_per_decision",
     "highway_config",
     "max_decisions",
@@ -149,3 +150,9 @@ def spawn_traffic(road: Road, config: dict[str, Any]) -> None:
 def max_decisions(config: dict[str, Any]) -> int:
     """The step limit: decisions in ``duration`` seconds."""
     return max(1, math.ceil(config["duration"] * config["policy_frequency"] - 1e-9))
+
+
+def default_decisions(mission: Mission) -> int:
+    """The decisions an episode of `mission` may take when no limit is given: the
+    world's own step limit, from the time budget (`max_decisions`)."""
+    return max_decisions(highway_config(mission))
