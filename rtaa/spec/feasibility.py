@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+from rtaa.spec.geometry import lateral_findings
 from rtaa.spec.lint import Finding, lint
 from rtaa.spec.mission import Mission
 from rtaa.spec.obligations import Obligation, Progress, impossible, span
@@ -316,12 +317,15 @@ def is_feasible(mission: Mission, progress: Progress) -> bool:
 
 def analyse(mission: Mission) -> tuple[Finding, ...]:
     """Everything `rtaa check` reports about a compiled mission: the E-INFEASIBLE
-    obligations from the start state, then the warnings of `rtaa.spec.lint.lint`,
+    obligations from the start state (time and fuel, then the lateral geometry of
+    `rtaa.spec.geometry`), then the warnings of `rtaa.spec.lint.lint`,
     then what `rtaa.spec.runnable` finds (a spec check accepts must run)."""
     found = []
     for o in lower_bound(mission, Progress.at_start(mission)):
         if not o.margin >= 0:
             found.append(Finding("E-INFEASIBLE", o.subject, o.message, _hint(mission, o)))
+    if not found:  # one verdict per mission: the geometry only when time fits
+        found.extend(lateral_findings(mission))
     return (*found, *lint(mission), *runnable(mission))
 
 
