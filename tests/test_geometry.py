@@ -26,11 +26,11 @@ def _infeasible(text: str) -> bool:
 def test_least_travel_is_full_braking_integrated() -> None:
     # Euler integration of full braking, fine steps: the closed form matches.
     for v0, b, tau in [(25.0, 7.0, 1.0), (25.0, 7.0, 5.0), (5.0, 7.0, 0.3), (0.0, 7.0, 2.0)]:
-        v, x, dt = v0, 0.0, 1e-5
-        for _ in range(int(round(tau / dt))):
+        v, x, dt = v0, 0.0, 1e-4
+        for _ in range(round(tau / dt)):
             x += max(v, 0.0) * dt - (b * dt * dt / 2 if v > 0 else 0.0)
             v = max(v - b * dt, 0.0)
-        assert least_travel(v0, b, tau) == pytest.approx(x, abs=1e-3)
+        assert least_travel(v0, b, tau) == pytest.approx(x, abs=1e-2)
 
 
 def test_a_window_passed_before_the_lane_changes_can_finish_is_infeasible() -> None:

@@ -18,6 +18,7 @@ from rtaa.spec.check import STRETCH, Checker, define_once, read_block
 from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
+from rtaa.spec.limits import count_findings
 from rtaa.spec.parser import parse_text, read_source
 from rtaa.spec.runnable import fault_spans
 from rtaa.spec.schedules import ScheduleCompiler
@@ -49,6 +50,8 @@ def check_text(text: str, file: str = "<string>") -> CheckResult:
         tree = parse_text(text, file)
     except SpecError as err:
         return CheckResult(file, text, err.diagnostics)
+    if too_many := count_findings(tree):  # before any analysis: bounded work
+        return CheckResult(file, text, tuple(too_many))
     mission, diagnostics, spans = compile_ast(tree, file)
     return CheckResult(file, text, tuple(diagnostics), mission, spans)
 

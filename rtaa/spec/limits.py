@@ -16,9 +16,11 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+from rtaa.spec import ast
+from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.frames import exact
 
-__all__ = ["LIMITS", "Limit", "frame_findings", "out_of_range"]
+__all__ = ["COUNTS", "LIMITS", "Limit", "count_findings", "frame_findings", "out_of_range"]
 
 
 @dataclass(frozen=True)
@@ -123,3 +125,39 @@ def frame_findings(frequency: float, periods: dict[str, float]) -> Iterator[Fram
             f"at {_g(frequency)} Hz ({_g(float(frames))} frames)",
             f"the world holds a command for whole frames of 1/{_g(frequency)} s: try {choices}",
         )
+
+
+COUNTS: dict[str, int] = {
+    "declarations": 64,
+    "checkpoints": 32,
+    "restricted regions": 32,
+    "rules": 64,
+    "faults in a schedule": 32,
+}
+"""The most elements of each kind a file may hold (E-LIMIT): what the analyses
+enumerate (visiting orders, automaton components, fault models) stays small."""
+
+
+def count_findings(tree: ast.SpecFile) -> list[Diagnostic]:
+    """E-LIMIT for every kind of element a parsed file holds too many of, at the
+    first element beyond the limit. Called before any analysis runs."""
+    out: list[Diagnostic] = []
+
+    def over(kind: str, nodes: list[ast.Node]) -> None:
+        if len(nodes) > COUNTS[kind]:
+            out.append(Diagnostic(
+                "E-LIMIT", nodes[COUNTS[kind]].span,
+                f"{len(nodes)} {kind}; at most {COUNTS[kind]} are allowed",
+                "split the mission, or merge elements",
+            ))
+
+    over("declarations", list(tree.declarations))
+    for d in tree.declarations[: COUNTS["declarations"]]:
+        if isinstance(d, ast.MissionDecl):
+            regions = [i for i in d.items if isinstance(i, ast.Region)]
+            over("checkpoints", [r for r in regions if r.kind == "checkpoint"])
+            over("restricted regions", [r for r in regions if r.kind == "restricted"])
+            over("rules", [i for i in d.items if isinstance(i, ast.Rule)])
+        elif isinstance(d, ast.FaultSchedule):
+            over("faults in a schedule", list(d.faults))
+    return out
