@@ -38,6 +38,7 @@ from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import PLATFORM_PREDICATES, platform_values
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
+from rtaa.monitor.validate import reject_malformed
 from rtaa.spec.mission import Mission
 
 __all__ = ["NoAssurance", "SimplexMonitor", "SimplexThresholds", "platform_margins"]
@@ -143,6 +144,8 @@ class SimplexMonitor(Monitor):
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         """Accept u_nom while the planner is in control, else run the safety controller."""
+        if (malformed := reject_malformed(inp, u_nom, self.mission)) is not None:
+            return malformed
         start = time.perf_counter()
         if not (input_is_finite(inp) and u_nom.is_finite()):
             self._mode, self._recovered = "safety", 0

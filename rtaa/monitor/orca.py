@@ -50,6 +50,7 @@ from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.model.tracking import TrackingGains
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
+from rtaa.monitor.validate import reject_malformed
 from rtaa.spec.mission import Mission
 
 __all__ = ["HalfPlane", "OrcaMonitor", "OrcaSettings", "orca_half_plane", "orca_velocity"]
@@ -294,6 +295,8 @@ class OrcaMonitor(Monitor):
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         """Accept u_nom iff the ORCA-safe velocity maps back onto the same command."""
+        if (malformed := reject_malformed(inp, u_nom, self.mission)) is not None:
+            return malformed
         start = time.perf_counter()
         if not (input_is_finite(inp) and u_nom.is_finite()):
             violation = Violation("input", "input", 0, -math.inf)

@@ -50,6 +50,7 @@ from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
+from rtaa.monitor.validate import reject_malformed
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
@@ -77,6 +78,8 @@ class _Guarded(Monitor):
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         """Accept u_nom, or reject it with its first violation and run the fallback."""
+        if (malformed := reject_malformed(inp, u_nom, self.mission)) is not None:
+            return malformed
         start = time.perf_counter()
         successors: npt.NDArray[np.float64] | None = None
         try:

@@ -1,5 +1,6 @@
 """Hypothesis strategies for users' own property tests of rtaa missions."""
 
+from rtaa.testing.malformed import MALFORMED_KINDS, malformed_decisions
 from rtaa.testing.missions import formulas, missions, patterns, samples, traces
 from rtaa.testing.monitor import commands, monitor_inputs
 
@@ -14,4 +15,7 @@ __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     # what monitors are asked about
     "commands",
     "monitor_inputs",
+    # what monitors must reject without raising
+    "MALFORMED_KINDS",
+    "malformed_decisions",
 ]
