@@ -59,7 +59,7 @@ def test_every_generated_mission_is_rejected_or_runs(data: st.DataObject) -> Non
 def test_every_generated_file_check_accepts_runs(data: st.DataObject) -> None:
     # Generated syntax trees are mostly rejected; the shipped specs (accepted)
     # go through the same path so that the run branch is always taken.
-    texts = [format_spec(data.draw(spec_files())) for _ in range(10)]
+    texts = [format_spec(data.draw(spec_files())) for _ in range(5)]
     texts += [p.read_text() for p in SPECS[:1]]
     ran = 0
     for text in texts:

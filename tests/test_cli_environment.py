@@ -87,6 +87,7 @@ def test_version() -> None:
 # --- outputs -------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # starts an episode: highway-env's import alone takes seconds
 def test_seed_out_of_range_is_a_usage_error() -> None:
     for seed in ("-1", str(2**32)):
         result = rtaa("run", str(SPEC), "--seed", seed, "--steps", "1", "-q")
@@ -94,6 +95,7 @@ def test_seed_out_of_range_is_a_usage_error() -> None:
         assert "--seed" in _one_line_error(result)
 
 
+@pytest.mark.slow  # starts an episode: highway-env's import alone takes seconds
 @pytest.mark.parametrize("target", ["/dev/full", "/proc/version"])
 def test_a_trace_that_cannot_be_written_is_one_line_and_exit_2(target: str) -> None:
     if not os.path.exists(target):
@@ -103,6 +105,7 @@ def test_a_trace_that_cannot_be_written_is_one_line_and_exit_2(target: str) -> N
     assert target in _one_line_error(result)
 
 
+@pytest.mark.slow  # starts an episode: highway-env's import alone takes seconds
 def test_video_into_a_missing_directory_fails_before_the_episode(tmp_path: Path) -> None:
     trace = tmp_path / "trace.jsonl"
     video = tmp_path / "missing" / "run.gif"
@@ -160,6 +163,7 @@ def test_graph_keeps_the_mode_of_an_existing_output(tmp_path: Path) -> None:
     assert out.read_text().startswith("digraph")
 
 
+@pytest.mark.slow  # starts an episode: highway-env's import alone takes seconds
 def test_a_missing_compiler_is_one_line_and_exit_2(tmp_path: Path) -> None:
     env = {"CC": str(tmp_path / "no-cc"), "RTAA_CACHE": ""}
     result = rtaa("run", str(SPEC), "--steps", "1", "--monitor", "rtaa", "-q", env=env)
@@ -183,6 +187,7 @@ def test_an_internal_error_is_one_line(monkeypatch: pytest.MonkeyPatch,
     assert len(err) == 1 and "first line second line" in err[0]
 
 
+@pytest.mark.slow  # starts an episode: highway-env's import alone takes seconds
 def test_ctrl_c_reports_the_complete_decisions_in_the_trace(tmp_path: Path) -> None:
     trace = tmp_path / "trace.jsonl"
     process = subprocess.Popen(

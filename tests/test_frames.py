@@ -21,7 +21,7 @@ from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import check_text, load_mission
 from rtaa.spec.formula import Cmp, Const, EventuallyP, Sample, WheneverP
 from rtaa.spec.frames import exact, frame_count, frame_of, time_test
-from rtaa.spec.mission import Mission, RuleSpec, SimulationSettings
+from rtaa.spec.mission import Budget, Mission, RuleSpec, SimulationSettings
 from rtaa.spec.reference import evaluate
 
 SPEC = Path(__file__).parent.parent / "specs" / "adjacent_early.mission"
@@ -30,17 +30,22 @@ RESPONSE = Cmp("lane", "==", 2)
 TRIGGERS = 30
 
 
+_BASE = load_mission(SPEC)
+
+
 def _mission(frequency: int, *rules: RuleSpec) -> Mission:
-    base = load_mission(SPEC)
+    """The shipped road with only `rules` to judge (no checkpoints, regions or budget)."""
     return dataclasses.replace(
-        base, rules=rules, simulation=SimulationSettings(frequency=float(frequency))
+        _BASE, checkpoints=(), restricted=(), order=(), budget=Budget(), rules=rules,
+        simulation=SimulationSettings(frequency=float(frequency)),
     )
 
 
 def _with_rule(rule: str) -> str:
     """The shipped spec's text with `rule` added to its mission block."""
-    anchor = "    fallback mpc { horizon 15; step 0.2 s }\n"
-    return SPEC.read_text().replace(anchor, anchor + "    " + rule + "\n", 1)
+    text = SPEC.read_text()
+    end = text.index("\n}\n")  # the mission block's closing brace
+    return text[:end] + "\n    " + rule + text[end:]
 
 
 def _time(j: int, f: int, style: int) -> float:

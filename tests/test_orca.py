@@ -220,10 +220,13 @@ def test_clips_a_target_speed_above_the_speed_limit():
     assert decision.violation is not None and decision.violation.predicate == "speed_limit"
 
 
-def test_keeps_a_target_lane_off_the_road_on_the_road():
+def test_rejects_a_target_lane_off_the_road_as_input():
+    # A lane the road does not have is malformed input (issue 12), not a command
+    # to correct: rejected with an "input" violation, braking in the ego's lane.
     decision = MONITOR.decide(_ego(y=8.0), Command(3, 25.0))
     assert not decision.accepted
-    assert decision.command == Command(2, 25.0)
+    assert decision.violation is not None and decision.violation.region == "input"
+    assert decision.command == Command(2, 0.0)
 
 
 def test_rejects_non_finite_input_and_runs_the_fallback():
