@@ -11,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from rtaa.cli import app
+from rtaa.spec.parser import MAX_FILE_BYTES
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.mission"))
@@ -81,7 +82,7 @@ def test_huge_file_is_refused(tmp_path):
     big = tmp_path / "big.mission"
     big.write_text("# padding\n" * 120_000)
     code, out = rtaa("check", str(big))
-    assert code == 2 and "limit of 1000000 bytes" in out
+    assert code == 2 and f"limit of {MAX_FILE_BYTES} bytes" in out
 
 
 def test_bad_format_option_is_a_usage_error():

@@ -19,7 +19,7 @@ from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
 from rtaa.spec.limits import count_findings
-from rtaa.spec.parser import parse_text, read_source
+from rtaa.spec.parser import MAX_FILE_BYTES, parse_text, read_source
 from rtaa.spec.runnable import fault_spans
 from rtaa.spec.schedules import ScheduleCompiler
 from rtaa.spec.schema import CHECKPOINT, FALLBACK, FALLBACK_KINDS, RESTRICTED, SECTIONS
@@ -46,6 +46,10 @@ class CheckResult:
 
 def check_text(text: str, file: str = "<string>") -> CheckResult:
     """Parse, check, compile and analyse `text`; never raises for bad input."""
+    if len(text) * 4 > MAX_FILE_BYTES and len(text.encode("utf-8", "replace")) > MAX_FILE_BYTES:
+        too_big = Diagnostic("E-IO", ast.Span(file, 1, 1, 1, 1),
+                             f"text is larger than the limit of {MAX_FILE_BYTES} bytes")
+        return CheckResult(file, text, (too_big,))
     try:
         tree = parse_text(text, file)
     except SpecError as err:

@@ -32,8 +32,10 @@ __all__ = [
 MAX_NESTING = 64
 """Deepest nesting of parentheses / ``not`` a formula may have."""
 
-MAX_FILE_BYTES = 1_000_000
-"""Largest `.mission` file rtaa reads."""
+MAX_FILE_BYTES = 256 * 1024
+"""Largest `.mission` file rtaa reads (and text `check_text` checks), bytes: the
+parser reads ~100 KB/s of dense statements, so this bounds a check to seconds
+(`bench/fuzz_check.py`); the shipped specs are ~2 KB."""
 
 KEYWORDS = frozenset(
     [
