@@ -199,3 +199,12 @@ def test_frame_of_reads_float_frame_times_as_their_frame() -> None:
 def test_equality_with_a_time_between_frames_never_holds() -> None:
     assert time_test("==", 0.1, 15) == Const(False)
     assert time_test("!=", 0.1, 15) == Const(True)
+
+
+def test_fault_activations_compare_time_on_frames_too() -> None:
+    text = SPEC.read_text().replace("active when time >= 8 s", "active when time >= 7.4 s", 1)
+    result = check_text(text)
+    assert result.ok and result.mission is not None
+    fault = result.mission.schedule("infeasibility_persistent").faults[0]
+    assert fault.activation.holds(_sample(111, 15, 1, 0.0, 0))  # 7.3999999999999995 s
+    assert not fault.activation.holds(_sample(110, 15, 1, 0.0, 0))

@@ -18,6 +18,7 @@ from rtaa.spec.check import STRETCH, Checker, define_once, read_block
 from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
+from rtaa.spec.frames import schedules_on_frames
 from rtaa.spec.limits import count_findings
 from rtaa.spec.parser import MAX_FILE_BYTES, parse_text, read_source
 from rtaa.spec.runnable import fault_spans
@@ -120,6 +121,8 @@ class _MissionCompiler:
         )
         if self.checker.failed or mission is None:
             return None
+        frequency = mission["simulation"].frequency  # type: ignore[attr-defined]
+        schedules = schedules_on_frames(schedules, frequency)  # faults fire on frames too
         return m.Mission(**{**mission, "schedules": schedules})  # type: ignore[arg-type]
 
     # --- mission ------------------------------------------------------------------

@@ -23,6 +23,7 @@ arithmetic, once, when a mission's automata are built:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -40,6 +41,7 @@ from rtaa.spec.formula import (
     StateFormula,
     WheneverP,
 )
+from rtaa.spec.mission import FaultSchedule
 
 __all__ = [
     "FrameCmp",
@@ -50,6 +52,7 @@ __all__ = [
     "half_frame",
     "on_frames",
     "pattern_on_frames",
+    "schedules_on_frames",
     "time_test",
 ]
 
@@ -173,3 +176,17 @@ def pattern_on_frames(p: PatternSpec, frequency: float) -> PatternSpec:
             on_frames(p.trigger, frequency), on_frames(p.response, frequency), p.within
         )
     raise TypeError(f"unknown rule pattern {p!r}")
+
+
+def schedules_on_frames(
+    schedules: tuple[FaultSchedule, ...], frequency: float
+) -> tuple[FaultSchedule, ...]:
+    """`schedules` with every fault's activation formula on frames, so that
+    ``active when time >= 7.4 s`` fires at frame 111 as the language says."""
+    return tuple(
+        dataclasses.replace(s, faults=tuple(
+            dataclasses.replace(f, activation=on_frames(f.activation, frequency))
+            for f in s.faults
+        ))
+        for s in schedules
+    )
