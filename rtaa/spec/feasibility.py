@@ -237,9 +237,13 @@ class FeasibilityBound:
         # Products, not powers: the compiled twin evaluates exactly these operations.
         cube, square = distance * distance * distance, duration * duration
         # x/0 as IEEE (and the compiled twin) has it: inf, or nan for 0/0; a
-        # budget of no time left is a bound, not a ZeroDivisionError.
+        # budget of no time left is a bound, not a ZeroDivisionError. A drag
+        # constant of 0 drops the term, as CasADi folds 0·x/y to 0.
         pull = drag * cube
-        drag_term = pull / square if square else (math.inf if pull > 0 else math.nan)
+        if drag == 0.0:
+            drag_term = 0.0
+        else:
+            drag_term = pull / square if square else (math.inf if pull > 0 else math.nan)
         return idle * duration + per_metre * distance + drag_term
 
     def _needs(self, p: Progress) -> tuple[list[float], float, float] | Obligation:
