@@ -132,3 +132,8 @@ def test_no_traceback_from_the_installed_command_on_garbage(tmp_path):
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_the_shipped_specs_are_in_canonical_form():
+    code, out = rtaa("fmt", "--check", *map(str, SPECS))
+    assert code == 0, out
