@@ -186,3 +186,20 @@ def test_a_cr_only_file_is_named_as_such(tmp_path: Path) -> None:
 def test_crlf_files_are_read() -> None:
     text = decode_source(BASE.replace("\n", "\r\n").encode(), "x.mission")
     assert check_text(text).ok
+
+
+@pytest.mark.parametrize(("written", "exact"), [
+    ("7 km/h", (35, 18)), ("100 km/h", (250, 9)), ("0.1 min", (6, 1)), ("1.1 km", (1100, 1)),
+])
+def test_unit_conversion_is_exact_then_rounded_once(written: str, exact: tuple[int, int]) -> None:
+    from fractions import Fraction
+
+    setting = {"km/h": "speed_limit", "min": "time", "km": "length"}[written.split()[1]]
+    old = {"speed_limit": "speed_limit 25 m/s", "time": "time 80 s",
+           "length": "length 1000 m"}[setting]
+    text = BASE.replace(old, f"{setting} {written}").replace("speed 20 m/s", "speed 1 m/s")
+    result = check_text(text)
+    assert result.mission is not None, render(result.diagnostics, text)
+    value = {"speed_limit": result.mission.road.speed_limit, "time": result.mission.budget.time,
+             "length": result.mission.road.length}[setting]
+    assert value == float(Fraction(*exact))
