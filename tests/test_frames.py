@@ -177,15 +177,16 @@ def test_never_time_equal_catches_the_frame_whose_float_time_is_one_ulp_short() 
 
 
 def test_bounds_in_minutes_are_converted_exactly() -> None:
-    # 0.1 min is 6 s: 90 frames at 15 Hz, although 0.1 × 60 is 6.000000000000001.
-    text = _with_rule("rule early_A: eventually within 0.1 min at A")
+    # 0.12 min is 7.2 s: 108 frames at 15 Hz, although 0.12 × 60 is 7.199999999999999.
+    assert 0.12 * 60 != 7.2
+    text = _with_rule("rule early_A: eventually within 0.12 min at A")
     result = check_text(text)
     assert result.ok and result.mission is not None
     rule = next(r for r in result.mission.rules if r.name == "early_A")
     assert isinstance(rule.pattern, EventuallyP) and rule.pattern.within is not None
-    assert frame_count(rule.pattern.within, 15) == 90
-    assert time_test("<", rule.pattern.within, 15).holds(_sample(89, 15, 1, 0, 0))
-    assert not time_test("<", rule.pattern.within, 15).holds(_sample(90, 15, 1, 0, 0))
+    assert frame_count(rule.pattern.within, 15) == 108
+    assert time_test("<=", rule.pattern.within, 15).holds(_sample(108, 15, 1, 0, 0))
+    assert not time_test("<", rule.pattern.within, 15).holds(_sample(108, 15, 1, 0, 0))
 
 
 def test_frame_of_reads_float_frame_times_as_their_frame() -> None:

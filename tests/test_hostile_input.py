@@ -189,7 +189,7 @@ def test_crlf_files_are_read() -> None:
 
 
 @pytest.mark.parametrize(("written", "exact"), [
-    ("7 km/h", (35, 18)), ("100 km/h", (250, 9)), ("0.1 min", (6, 1)), ("1.1 km", (1100, 1)),
+    ("7 km/h", (35, 18)), ("100 km/h", (250, 9)), ("0.12 min", (36, 5)), ("1.1 km", (1100, 1)),
 ])
 def test_unit_conversion_is_exact_then_rounded_once(written: str, exact: tuple[int, int]) -> None:
     from fractions import Fraction

@@ -8,8 +8,8 @@ arithmetic, once, when a mission's automata are built:
 
 - a value written in the spec is read as the shortest decimal that reads back
   as its double (`exact`): the literal as written, for any literal of up to 15
-  significant digits, and the exact product for a unit conversion (``0.1 min``
-  is 6 s, not 6.000000000000001 s);
+  significant digits, and the exact product for a unit conversion (``0.12 min``
+  is 7.2 s, not 7.199999999999999 s);
 - a sample's time t is read as the frame nearest to t·f (`frame_of`), so a
   time computed as j·(1/f) in floating point, one ulp off j/f, is frame j;
 - a comparison of a frame index j with a rational Q = q·f becomes an integer

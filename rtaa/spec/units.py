@@ -3,7 +3,7 @@
 A quantity is converted exactly and rounded once: its value, read as the
 decimal literal it was written as, times the unit's exact factor, to the
 nearest double (`to_si`). So ``7 km/h`` is the double nearest 35/18 m/s and
-``0.1 min`` is 6 s exactly, where the float products 7 × (1/3.6) and 0.1 × 60
+``0.12 min`` is 7.2 s exactly, where the float products 7 × (1/3.6) and 0.12 × 60
 land one ulp off.
 """
 
