@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from typing import Any
 
 import numpy as np
@@ -29,12 +30,30 @@ __all__ = ["input_problem", "reject_malformed"]
 _NUMBERS = ("time", "fuel", "x", "y", "heading", "speed", "target_speed")
 _OTHER_ARRAYS = ("x", "y", "vx", "speed", "heading", "lane")
 
+# The decision path calls this every period: the usual types are decided by an
+# exact type test, and only the rest go through the slower ABC check.
+_GET_NUMBERS = operator.attrgetter(*_NUMBERS)
+_PLAIN_NUMBERS = frozenset({float, int, np.float64, np.float32, np.int64, np.int32})
+_PLAIN_INTS = frozenset({int, np.int64, np.int32})
+_NAMES: dict[int, tuple[Mission, frozenset[str]]] = {}
+
 
 def _is_number(value: Any) -> bool:
+    if type(value) in _PLAIN_NUMBERS:
+        return True
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
+def _checkpoint_names(mission: Mission) -> frozenset[str]:
+    kept = _NAMES.get(id(mission))
+    if kept is None or kept[0] is not mission:
+        kept = _NAMES[id(mission)] = (mission, frozenset(c.name for c in mission.checkpoints))
+    return kept[1]
+
+
 def _is_lane(value: Any, lanes: int) -> bool:
+    if type(value) in _PLAIN_INTS:
+        return 0 <= value < lanes
     if not _is_number(value):
         return False
     if isinstance(value, numbers.Integral):
@@ -51,6 +70,9 @@ def _lane_problem(what: str, value: Any, lanes: int) -> str | None:
 def _others_problem(others: Any) -> str | None:
     if not isinstance(others, OtherVehicles):
         return f"others is a {type(others).__name__}, not OtherVehicles"
+    table = others.table  # present exactly when the five float arrays are 1-D of one length
+    if table is not None and np.shape(others.lane) == (table.shape[1],):
+        return None
     shapes = {name: np.shape(getattr(others, name)) for name in _OTHER_ARRAYS}
     if len(set(shapes.values())) != 1 or len(next(iter(shapes.values()))) != 1:
         listed = ", ".join(f"{k} {v}" for k, v in shapes.items())
@@ -69,18 +91,20 @@ def input_problem(inp: Any, u_nom: Any, mission: Mission) -> str | None:
         return f"command speed {u_nom.target_speed!r} is not a number"
     if not isinstance(inp, MonitorInput):
         return f"the input is a {type(inp).__name__}, not a MonitorInput"
-    for name in _NUMBERS:
-        if not _is_number(getattr(inp, name)):
-            return f"ego {name} {getattr(inp, name)!r} is not a number"
-    for name in ("lane", "target_lane"):
-        if (why := _lane_problem(f"ego {name}", getattr(inp, name), lanes)) is not None:
-            return why
-    if not isinstance(inp.goal_reached, bool | np.bool_):
+    values = _GET_NUMBERS(inp)
+    for name, value in zip(_NUMBERS, values, strict=True):
+        if type(value) not in _PLAIN_NUMBERS and not _is_number(value):
+            return f"ego {name} {value!r} is not a number"
+    for name, value in (("lane", inp.lane), ("target_lane", inp.target_lane)):
+        if not _is_lane(value, lanes):
+            return _lane_problem(f"ego {name}", value, lanes)
+    if type(inp.goal_reached) is not bool and not isinstance(inp.goal_reached, np.bool_):
         return f"goal_reached {inp.goal_reached!r} is not a bool"
     if not isinstance(inp.visited, set | frozenset):
         return f"visited is a {type(inp.visited).__name__}, not a set of checkpoint names"
-    unknown = set(inp.visited) - {c.name for c in mission.checkpoints}
-    if unknown:
+    names = _checkpoint_names(mission)
+    if not inp.visited <= names:
+        unknown = set(inp.visited) - names
         return f"visited names checkpoints the mission does not have: {sorted(map(str, unknown))}"
     return _others_problem(inp.others)
 
