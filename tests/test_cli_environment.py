@@ -203,3 +203,17 @@ def test_ctrl_c_reports_the_complete_decisions_in_the_trace(tmp_path: Path) -> N
     assert process.returncode == 130, err
     assert err.strip() == f"rtaa: interrupted; the trace holds {len(lines)} complete decisions"
     assert lines
+
+
+def test_graph_refuses_a_read_only_output_and_writes_through_a_symlink(tmp_path: Path) -> None:
+    locked = tmp_path / "locked.dot"
+    locked.write_text("old")
+    locked.chmod(0o444)
+    result = rtaa("graph", str(SPEC), "-o", str(locked))
+    assert result.returncode == 2 and "read-only" in _one_line_error(result)
+    assert locked.read_text() == "old"
+    target, link = tmp_path / "target.dot", tmp_path / "link.dot"
+    target.write_text("old")
+    link.symlink_to(target)
+    assert rtaa("graph", str(SPEC), "-o", str(link)).returncode == 0
+    assert link.is_symlink() and target.read_text().startswith("digraph")
