@@ -87,6 +87,13 @@ def test_every_range_rejects_values_beyond_it_and_admits_its_ends(setting) -> No
                                                  else int(value)), 1)
         return (head + tail).replace("@@", f"{block} " if block == "monitor" else "fallback mpc ")
 
+    if setting in (("monitor", "step"), ("simulation", "frequency")):
+        # Alone at its end, with the shortest horizon: the predicted frames stay bounded.
+        original_written = written
+
+        def written(value: float) -> str:
+            return original_written(value).replace("horizon 6; step", "horizon 1; step")
+
     above = limit.high * 2 + 1
     assert "E-RANGE" in _codes(written(above)), (setting, above)
     assert "E-RANGE" in _codes(written(limit.low - 1)), setting
@@ -203,3 +210,14 @@ def test_unit_conversion_is_exact_then_rounded_once(written: str, exact: tuple[i
     value = {"speed_limit": result.mission.road.speed_limit, "time": result.mission.budget.time,
              "length": result.mission.road.length}[setting]
     assert value == float(Fraction(*exact))
+
+
+@pytest.mark.parametrize(("monitor", "frequency", "ok"), [
+    ("horizon 20; step 1 s", "15 Hz", True), ("horizon 20; step 10 s", "100 Hz", False),
+    ("horizon 2; step 10 s", "15 Hz", True), ("horizon 3; step 10 s", "15 Hz", False),
+    ("horizon 3; step 1 s", "100 Hz", True), ("horizon 4; step 1 s", "100 Hz", False),
+])
+def test_the_monitor_predicts_a_bounded_number_of_frames(monitor, frequency, ok) -> None:
+    text = BASE.replace("horizon 6; step 1 s", monitor).replace("frequency 15 Hz",
+                                                                f"frequency {frequency}")
+    assert ("E-RANGE" not in _codes(text)) is ok

@@ -30,10 +30,15 @@ from rtaa.spec.lint import Finding, truth_in
 from rtaa.spec.mission import FaultKind, FaultSpec, Mission
 from rtaa.spec.predicates import in_restricted
 
-__all__ = ["OVERSPEED", "fault_spans", "runnable"]
+__all__ = ["MAX_PREDICTED_FRAMES", "OVERSPEED", "fault_spans", "runnable"]
 
 OVERSPEED = 1.2
 """A start speed above this many times the speed limit draws W-START."""
+
+MAX_PREDICTED_FRAMES = 300
+"""Most frames the monitor predicts per decision, horizon × step × frequency
+(the shipped specs predict 60; H = 20 at 1 s and 15 Hz is 300). The compiled
+prediction kernel grows with it: 20,000 frames did not compile in minutes."""
 
 
 def runnable(mission: Mission) -> tuple[Finding, ...]:
@@ -59,8 +64,19 @@ def fault_spans(tree: ast.SpecFile) -> dict[str, ast.Span]:
 
 def _frames(mission: Mission) -> Iterator[Finding]:
     periods = {"monitor.step": mission.monitor.step}
+    whole = True
     for f in frame_findings(mission.simulation.frequency, periods):
+        whole = False
         yield Finding("E-RANGE", f.setting, f.message, f.hint)
+    monitor, frequency = mission.monitor, mission.simulation.frequency
+    predicted = monitor.horizon * round(monitor.step * frequency)
+    if whole and predicted > MAX_PREDICTED_FRAMES:
+        yield Finding(
+            "E-RANGE", "monitor",
+            f"the monitor predicts {predicted} frames per decision (horizon {monitor.horizon}"
+            f" × {monitor.step:g} s × {frequency:g} Hz); at most {MAX_PREDICTED_FRAMES}",
+            "shorten the horizon or the step, or lower the frequency",
+        )
 
 
 def _start(mission: Mission) -> Iterator[Finding]:
