@@ -201,7 +201,9 @@ def test_what_runs_after_a_rejection_passes_the_monitors_check_or_is_the_emergen
     inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
     judge = monitor(data.draw(st.sampled_from(("rtaa", "platform-only"))), mission)
     kind = data.draw(st.sampled_from(("conservative", "test-lanes")))
-    step = AssuranceLoop(judge, make_fallback(kind, mission, traffic="nominal")).step(inp, u_nom)
+    fallback = make_fallback(kind, mission, traffic="nominal")
+    # A generous deadline: overruns are their own test, not a load-dependent outcome here.
+    step = AssuranceLoop(judge, fallback, deadline=10.0).step(inp, u_nom)
     if step.decision.accepted:
         event("accepted")
         return

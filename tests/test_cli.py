@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 from rtaa.cli import app
 from rtaa.fallback import FALLBACKS
 from rtaa.spec.compile import check_file
+from rtaa.spec.parser import MAX_FILE_BYTES
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.mission"))
@@ -122,7 +123,7 @@ def test_huge_file_is_refused(tmp_path):
     big = tmp_path / "big.mission"
     big.write_text("# padding\n" * 120_000)
     code, out = rtaa("check", str(big))
-    assert code == 2 and "limit is 1000000" in out
+    assert code == 2 and f"limit of {MAX_FILE_BYTES} bytes" in out
 
 
 def test_bad_format_option_is_a_usage_error():
@@ -172,3 +173,8 @@ def test_no_traceback_from_the_installed_command_on_garbage(tmp_path):
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_the_shipped_specs_are_in_canonical_form():
+    code, out = rtaa("fmt", "--check", *map(str, SPECS))
+    assert code == 0, out

@@ -223,10 +223,13 @@ def test_clips_a_target_speed_above_the_speed_limit():
     assert decision.violation is not None and decision.violation.predicate == "speed_limit"
 
 
-def test_keeps_a_target_lane_off_the_road_on_the_road():
+def test_rejects_a_target_lane_off_the_road_as_input():
+    # A lane the road does not have is malformed input (issue 12), not a command
+    # to correct: rejected with an "input" violation, braking in the ego's lane.
     decision = MONITOR.decide(_ego(y=8.0), Command(3, 25.0))
     assert not decision.accepted
-    assert decision.replacement == Command(2, 25.0)
+    assert decision.violation is not None and decision.violation.region == "input"
+    assert decision.replacement is None  # the loop runs the emergency law on input
 
 
 def test_rejects_non_finite_input_without_a_replacement_and_the_loop_brakes():

@@ -51,6 +51,7 @@ from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
+from rtaa.monitor.validate import reject_malformed
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
@@ -72,6 +73,8 @@ class _Guarded(Monitor):
 
     def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         """Accept u_nom, or reject it with its first violation."""
+        if (malformed := reject_malformed(inp, u_nom, self.mission)) is not None:
+            return malformed
         return self._decision(inp, u_nom, None)
 
     def _decision(self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None) -> Decision:

@@ -19,7 +19,10 @@ from rtaa.spec.check import STRETCH, Checker, define_once, read_block
 from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
-from rtaa.spec.parser import parse_text, read_source
+from rtaa.spec.frames import schedules_on_frames
+from rtaa.spec.limits import count_findings
+from rtaa.spec.parser import MAX_FILE_BYTES, parse_text, read_source
+from rtaa.spec.runnable import fault_spans
 from rtaa.spec.schedules import ScheduleCompiler
 from rtaa.spec.schema import CHECKPOINT, FALLBACK, FALLBACK_KINDS, RESTRICTED, SECTIONS
 
@@ -55,10 +58,16 @@ def check_text(
     registry passes its names, and None accepts any name (a caller that chooses
     the fallback itself, as ``rtaa run --fallback`` does).
     """
+    if len(text) * 4 > MAX_FILE_BYTES and len(text.encode("utf-8", "replace")) > MAX_FILE_BYTES:
+        too_big = Diagnostic("E-IO", ast.Span(file, 1, 1, 1, 1),
+                             f"text is larger than the limit of {MAX_FILE_BYTES} bytes")
+        return CheckResult(file, text, (too_big,))
     try:
         tree = parse_text(text, file)
     except SpecError as err:
         return CheckResult(file, text, err.diagnostics)
+    if too_many := count_findings(tree):  # before any analysis: bounded work
+        return CheckResult(file, text, tuple(too_many))
     mission, diagnostics, spans = compile_ast(tree, file, fallback_kinds)
     return CheckResult(file, text, tuple(diagnostics), mission, spans)
 
@@ -122,12 +131,15 @@ class _MissionCompiler:
                 f"'{missions[0].name.name}' is already defined at line {missions[0].span.line}",
             )
         decl = missions[0]
+        self.spans.update(fault_spans(tree))
         mission = self._mission(decl)
         schedules = ScheduleCompiler(self.checker, self.formulas, self.declared).schedules(
             tree, decl
         )
         if self.checker.failed or mission is None:
             return None
+        frequency = mission["simulation"].frequency  # type: ignore[attr-defined]
+        schedules = schedules_on_frames(schedules, frequency)  # faults fire on frames too
         return m.Mission(**{**mission, "schedules": schedules})  # type: ignore[arg-type]
 
     # --- mission ------------------------------------------------------------------

@@ -26,9 +26,11 @@ from __future__ import annotations
 
 import math
 
+from rtaa.spec.geometry import lateral_findings
 from rtaa.spec.lint import Finding, lint
 from rtaa.spec.mission import Mission
 from rtaa.spec.obligations import Obligation, Progress, impossible, span
+from rtaa.spec.runnable import runnable
 from rtaa.spec.visits import MAX_ENUMERATED, MAX_ORDERS, Plan, Stop, VisitPlans, lane_band
 
 __all__ = [
@@ -84,7 +86,7 @@ class FeasibilityBound:
         self._limit = road.speed_limit
         # Seconds per metre of lateral travel: a lane width takes ≥ lane_change_time.
         self._lateral = max(vehicle.lane_change_time, 0.0) / road.lane_width
-        self._lane_bands = {i: lane_band(road, i, i) for i in range(road.lanes)}
+        self._lane_bands = road  # one lane's band is computed when asked: no per-lane table
         self._goal = goal
         self._goal_band = lane_band(road, *goal.lanes) if goal.lanes else (-_INF, _INF)
         self._visits = VisitPlans(mission, max_enumerated)
@@ -154,7 +156,10 @@ class FeasibilityBound:
             return impossible("state", f"the state is not finite: {p}")
         v_max = max(self._limit, p.speed)
         k = self._lateral
-        low0, high0 = self._lane_bands.get(p.lane, (-_INF, _INF)) if p.y is None else (p.y, p.y)
+        road = self._lane_bands
+        on_road = isinstance(p.lane, int) and 0 <= p.lane < road.lanes
+        band = lane_band(road, p.lane, p.lane) if on_road else (-_INF, _INF)
+        low0, high0 = band if p.y is None else (p.y, p.y)
         goal = self._goal
         far = max(x, goal.start)
         for stop in plan.stops:
@@ -231,7 +236,15 @@ class FeasibilityBound:
             return per_metre * distance
         # Products, not powers: the compiled twin evaluates exactly these operations.
         cube, square = distance * distance * distance, duration * duration
-        return idle * duration + per_metre * distance + drag * cube / square
+        # x/0 as IEEE (and the compiled twin) has it: inf, or nan for 0/0; a
+        # budget of no time left is a bound, not a ZeroDivisionError. A drag
+        # constant of 0 drops the term, as CasADi folds 0·x/y to 0.
+        pull = drag * cube
+        if drag == 0.0:
+            drag_term = 0.0
+        else:
+            drag_term = pull / square if square else (math.inf if pull > 0 else math.nan)
+        return idle * duration + per_metre * distance + drag_term
 
     def _needs(self, p: Progress) -> tuple[list[float], float, float] | Obligation:
         """The earliest times per checkpoint index, the earliest goal time and the
@@ -308,12 +321,16 @@ def is_feasible(mission: Mission, progress: Progress) -> bool:
 
 def analyse(mission: Mission) -> tuple[Finding, ...]:
     """Everything `rtaa check` reports about a compiled mission: the E-INFEASIBLE
-    obligations from the start state, then the warnings of `rtaa.spec.lint.lint`."""
+    obligations from the start state (time and fuel, then the lateral geometry of
+    `rtaa.spec.geometry`), then the warnings of `rtaa.spec.lint.lint`,
+    then what `rtaa.spec.runnable` finds (a spec check accepts must run)."""
     found = []
     for o in lower_bound(mission, Progress.at_start(mission)):
         if not o.margin >= 0:
             found.append(Finding("E-INFEASIBLE", o.subject, o.message, _hint(mission, o)))
-    return (*found, *lint(mission))
+    if not found:  # one verdict per mission: the geometry only when time fits
+        found.extend(lateral_findings(mission))
+    return (*found, *lint(mission), *runnable(mission))
 
 
 def _hint(mission: Mission, o: Obligation) -> str | None:

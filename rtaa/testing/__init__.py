@@ -1,5 +1,6 @@
 """Hypothesis strategies for users' own property tests of rtaa missions."""
 
+from rtaa.testing.malformed import MALFORMED_KINDS, malformed_decisions
 from rtaa.testing.missions import formulas, missions, patterns, samples, traces
 from rtaa.testing.monitor import command_plans, commands, monitor_inputs
 
@@ -16,4 +17,7 @@ __all__ = [  # noqa: RUF022 (grouped by role, as STYLE.md asks)
     "monitor_inputs",
     # what fallbacks plan
     "command_plans",
+    # what monitors must reject without raising
+    "MALFORMED_KINDS",
+    "malformed_decisions",
 ]
