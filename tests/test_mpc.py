@@ -69,33 +69,23 @@ def _stated_violations(fallback: MPCFallback, inp, result) -> list[str]:
     frames = _rollout(mission, inp, result.plan, n * m)
     ends = frames[m - 1 :: m]
     problems = []
-    start_lane = int(lane_index(inp.y, road.lane_width, road.lanes))
-    lanes = {start_lane, result.plan.commands[-1].target_lane}
     others = inp.others
-    other_lanes = lane_index(others.y, road.lane_width, road.lanes)
-    for lane in lanes:
-        ahead = [i for i in range(len(others)) if other_lanes[i] == lane and others.x[i] > inp.x]
-        behind = [i for i in range(len(others)) if other_lanes[i] == lane and others.x[i] <= inp.x]
-        chosen = []
-        if ahead:
-            chosen.append((min(ahead, key=lambda i: others.x[i]), 1))
-        if behind:
-            chosen.append((max(behind, key=lambda i: others.x[i]), -1))
-        band = road.lane_width / 2 + car.width / 2
-        for i, side in chosen:
-            for k, (x, y, _h, v, _f) in enumerate(ends):
-                t = (k + 1) * s.step
-                ox = others.x[i] + max(others.vx[i], 0.0) * t
-                ego_lane = int(lane_index(y, road.lane_width, road.lanes))
-                held = result.plan.commands[min(k, len(result.plan.commands) - 1)].target_lane
-                in_band = min(abs(others.y[i] - ego_lane * road.lane_width),
-                              abs(others.y[i] - held * road.lane_width)) < band
-                headway = side * (ox - x) - car.length
-                if abs(others.y[i] - y) - car.width < limits.gap and headway < limits.gap - 1e-6:
-                    problems.append(f"gap to vehicle {i} at step {k}")
-                closing = v - others.vx[i]
-                if side > 0 and in_band and headway - limits.ttc * closing < -1e-6:
-                    problems.append(f"ttc to vehicle {i} at step {k}")
+    band = road.lane_width / 2 + car.width / 2
+    for i in range(len(others)):
+        side = 1 if others.x[i] > inp.x else -1
+        for k, (x, y, _h, v, _f) in enumerate(ends):
+            t = (k + 1) * s.step
+            ox = others.x[i] + max(others.vx[i], 0.0) * t  # nominal: constant velocity
+            ego_lane = int(lane_index(y, road.lane_width, road.lanes))
+            held = result.plan.commands[min(k, len(result.plan.commands) - 1)].target_lane
+            in_band = min(abs(others.y[i] - ego_lane * road.lane_width),
+                          abs(others.y[i] - held * road.lane_width)) < band
+            headway = side * (ox - x) - car.length
+            if abs(others.y[i] - y) - car.width < limits.gap and headway < limits.gap - 1e-6:
+                problems.append(f"gap to vehicle {i} at step {k}")
+            closing = v - others.vx[i]
+            if side > 0 and in_band and headway - limits.ttc * closing < -1e-6:
+                problems.append(f"ttc to vehicle {i} at step {k}")
     previous = inp.speed
     for k, command in enumerate(result.plan.commands):
         acceleration = (command.target_speed - previous) / fallback.config.gains.tau_acc
@@ -103,14 +93,17 @@ def _stated_violations(fallback: MPCFallback, inp, result) -> list[str]:
             problems.append(f"acceleration {acceleration:.2f} at step {k}")
         previous = ends[k, 3]
     for region in mission.restricted:
-        if inp.x >= region.start:
-            continue
         top = region.lanes[0] * road.lane_width - road.lane_width / 2
         bottom = region.lanes[1] * road.lane_width + road.lane_width / 2
-        for x, y, *_ in frames:
-            if y + car.width / 2 > top and y - car.width / 2 < bottom and x >= region.start:
-                problems.append(f"restricted {region.name} entered at x={x:.1f}")
-                break
+
+        def inside(x, y, top=top, bottom=bottom, region=region):
+            lateral = y + car.width / 2 > top and y - car.width / 2 < bottom
+            return lateral and region.start <= x <= region.end
+
+        if inside(inp.x, inp.y):
+            continue  # already inside: not the plan's doing
+        if any(inside(x, y) for x, y, *_ in frames):
+            problems.append(f"restricted {region.name} entered")
     def margin(y):
         edge = road.lane_width / 2 - car.width / 2
         return np.minimum(y + edge, (road.lanes - 1) * road.lane_width + edge - y)
@@ -239,3 +232,33 @@ def test_the_world_executes_an_mpc_plan_as_the_fallback_predicted_it():
     np.testing.assert_allclose(
         np.array(ends), result.predicted[: len(ends), :4], rtol=0, atol=1e-9
     )
+
+
+def test_no_plan_turns_into_a_restricted_region_the_ego_is_already_beside():
+    """adjacent_early's R1 covers lanes 2..3 from 500 m to 700 m; beside it in lane 1 at
+    510 m, no returned plan (best or alternative) may turn into lane 2."""
+    mission = _mission(next(p for p in LAYOUTS if p.stem == "adjacent_early"))
+    fallback = make_fallback("mpc", mission, traffic="nominal", deadline=10.0, plans=3)
+    inp = dataclasses.replace(
+        _start(mission), x=510.0, time=25.0, fuel=0.05, visited=frozenset({"A", "B"})
+    )
+    result = fallback.solve(inp)
+    assert result.status == "ok", result.cause
+    for plan in (result, *result.alternatives):
+        assert all(c.target_lane < 2 for c in plan.plan.commands), plan.diagnostics
+
+
+def test_a_plan_shorter_than_a_period_has_no_delayed_change_and_runs_what_it_rolled_out():
+    """With N·δ = 1 s = Δ there is no step at which to delay a lane change; what the
+    fallback predicted is what its commands (held past their end) drive."""
+    mission = _mission(next(p for p in LAYOUTS if p.stem == "adjacent_early"))
+    fallback = make_fallback("mpc", mission, traffic="nominal", deadline=10.0, horizon=5)
+    inp = dataclasses.replace(_start(mission), x=150.0, time=7.0, fuel=0.01)
+    result = fallback.solve(inp)
+    assert result.status == "ok", result.cause
+    for plan in (result, *result.alternatives):
+        assert plan.diagnostics["change_at"] == 0.0
+        frames = _rollout(mission, inp, plan.plan, fallback.frames_per_step * 5)
+        m = fallback.frames_per_step
+        np.testing.assert_allclose(frames[m - 1 :: m][:, :2],
+                                   plan.predicted[:, :2], atol=1e-9)

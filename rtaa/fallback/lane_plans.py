@@ -104,13 +104,16 @@ class MissionLanes:
         free = [lane for lane in range(self.mission.road.lanes) if lane not in covered]
         return min(free, key=lambda lane: (abs(lane - wanted), lane)) if free else wanted
 
-    def candidates(self, lane: int, desired: int, later: int) -> list[LanePlan]:
-        """Lane plans from `lane`, best first; `later` is the step of a delayed change."""
+    def candidates(self, lane: int, desired: int, later: int | None) -> list[LanePlan]:
+        """Lane plans from `lane`, best first; `later` is the step of a delayed change
+        (None: the plan is too short to delay one)."""
         lanes = self.mission.road.lanes
         toward = executable_lane(desired, lane, lanes)
         plans: list[LanePlan] = []
         if toward != lane:
-            plans += [LanePlan(lane, toward, 0), LanePlan(lane, toward, later)]
+            plans.append(LanePlan(lane, toward, 0))
+            if later is not None:
+                plans.append(LanePlan(lane, toward, later))
             plans.append(LanePlan(lane, lane, 0))
         else:
             plans.append(LanePlan(lane, lane, 0))

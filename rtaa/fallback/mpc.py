@@ -50,24 +50,18 @@ import numpy as np
 from rtaa.fallback.base import Fallback, FallbackResult, physical_state_is_finite, register_fallback
 from rtaa.fallback.emergency import EmergencyLaw
 from rtaa.fallback.lane_plans import LanePlan, MissionLanes
-from rtaa.fallback.speed_ocp import SpeedProblem, SpeedSolution, rows_per_step
+from rtaa.fallback.plan_rows import SLOTS, PlanRows, Traffic
+from rtaa.fallback.speed_ocp import SpeedProblem, SpeedSolution
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.compiled import compiled, model_config, shared_model
 from rtaa.model.platform import lane_index
 from rtaa.model.predictor import bind_buffers
-from rtaa.model.reachable import TrafficBounds, reachable_sets
-from rtaa.model.state import MonitorInput, OtherVehicles
+from rtaa.model.reachable import TrafficBounds
+from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import frames_per_period
 from rtaa.spec.mission import Mission
 
 __all__ = ["MPCFallback", "MPCSettings"]
-
-SLOTS = 4
-"""Vehicles the speed problem constrains: leader and follower in the plan's two lanes."""
-
-_FAR = 1e6
-"""Position bound of an empty vehicle slot, m (its rows are inactive anyway)."""
-
 
 @dataclass(frozen=True)
 class MPCSettings:
@@ -197,11 +191,11 @@ class MPCFallback(Fallback):
         s, road = self.settings, self.mission.road
         lane = int(lane_index(inp.y, road.lane_width, road.lanes))
         desired = self.lanes.desired(inp.x, lane, inp.visited)
-        later = self.steps_per_period if self.steps_per_period < s.horizon else s.horizon
-        neighbours = _Neighbours(self, inp, lane)
+        later = self.steps_per_period if self.steps_per_period < s.horizon else None
+        traffic = Traffic(self, inp)
         candidates, iterations, failures = [], 0, []
         for plan in self.lanes.candidates(lane, desired, later):
-            candidate = self._optimise(inp, plan, desired, neighbours)
+            candidate = self._optimise(inp, plan, desired, traffic)
             iterations += candidate.solution.iterations
             if not candidate.solution.success:
                 failures.append(f"{plan.label}: {candidate.solution.status}")
@@ -234,7 +228,7 @@ class MPCFallback(Fallback):
         return _with_alternatives(results[0], tuple(results[1:]))
 
     def _optimise(
-        self, inp: MonitorInput, plan: LanePlan, desired: int, neighbours: _Neighbours
+        self, inp: MonitorInput, plan: LanePlan, desired: int, traffic: Traffic
     ) -> _Candidate:
         """Solve the speed problem along `plan` and check its exact rollout.
 
@@ -245,7 +239,7 @@ class MPCFallback(Fallback):
         s = self.settings
         speeds = self._guess(plan, inp.speed)
         states = self._roll(inp, plan, speeds)
-        rows = _Rows(self, inp, plan, states, neighbours)
+        rows = PlanRows(self, inp, plan, states, traffic)
         scale = self.mission.road.speed_limit * self.checked_steps * s.step
         held = inp.target_speed if math.isfinite(inp.target_speed) else inp.speed
         iterations = 0
@@ -260,7 +254,7 @@ class MPCFallback(Fallback):
                 break
             speeds = solution.speeds
             states = self._roll(inp, plan, speeds)
-            after = _Rows(self, inp, plan, states, neighbours)
+            after = PlanRows(self, inp, plan, states, traffic)
             same = np.array_equal(after.lbg, rows.lbg) and np.array_equal(after.ubg, rows.ubg)
             rows = after
             if same:
@@ -285,9 +279,10 @@ class MPCFallback(Fallback):
         """The exact frames of `plan` with `speeds`, (N·m, 5) (a copy)."""
         m = self.frames_per_step
         self._state[:] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
+        last = self.settings.horizon - 1
         for k in range(self.checked_steps):
-            speed = speeds[min(k, len(speeds) - 1)]
-            self._commands[k * m : (k + 1) * m] = (plan.lane_at(k), speed)
+            held = min(k, last)  # past its N steps a plan holds its last command
+            self._commands[k * m : (k + 1) * m] = (plan.lane_at(held), speeds[held])
         self._evaluate()
         return self._frames.copy()
 
@@ -323,177 +318,3 @@ def _with_alternatives(best: FallbackResult, rest: tuple[FallbackResult, ...]) -
         iterations=best.iterations, elapsed=best.elapsed, diagnostics=best.diagnostics,
         alternatives=rest,
     )  # fmt: skip
-
-
-class _Rows:
-    """Which rows of the speed problem hold at each step along one lane plan, and their
-    bounds; the same rows checked on an exact rollout with numpy (`violation`)."""
-
-    def __init__(
-        self, fallback: MPCFallback, inp: MonitorInput, plan: LanePlan, frames: np.ndarray,
-        neighbours: _Neighbours,
-    ) -> None:
-        mission, s = fallback.mission, fallback.settings
-        road, car, limits = mission.road, mission.vehicle, mission.platform
-        n, m = fallback.checked_steps, fallback.frames_per_step
-        self.fallback, self.plan, self.m, self.n = fallback, plan, m, n
-        self.frame_dt = fallback.config.frame_dt
-        self.inp = inp
-        ends = frames[m - 1 :: m]
-        picked = neighbours.of(plan)
-        self.side = neighbours.side[picked]
-        self.bound = neighbours.bound[:, picked]
-        """a_ik as (N, slots)."""
-        self.lowest = neighbours.lowest[:, picked]
-        oy = neighbours.y[picked]
-        reach = neighbours.reach
-        ey = ends[:, 1][:, None]
-        dy = np.abs(oy[None, :] - ey) - (reach + car.width)
-        near = dy < limits.gap + s.margin
-        lane_now = lane_index(ends[:, 1], road.lane_width, road.lanes)
-        targets = np.array([plan.lane_at(k) for k in range(n)])
-        band = road.lane_width / 2 + car.width / 2
-        centre = np.minimum(
-            np.abs(oy[None, :] - lane_now[:, None] * road.lane_width),
-            np.abs(oy[None, :] - targets[:, None] * road.lane_width),
-        )
-        counted = (centre < band + reach) & (self.side[None, :] > 0)
-        self.cap = self._caps(ends, lane_now)
-        self.need = self._need()
-        rows = rows_per_step(SLOTS)
-        lbg = np.full((n, rows), -math.inf)
-        ubg = np.full((n, rows), math.inf)
-        lbg[:, 0], ubg[:, 0] = -s.max_braking, s.max_acceleration
-        lbg[:, 1 : 1 + SLOTS] = np.where(near, car.length + limits.gap + s.margin, -math.inf)
-        lbg[:, 1 + SLOTS : 1 + 2 * SLOTS] = np.where(counted, s.margin, -math.inf)
-        ubg[:, -1] = self.cap
-        self.lbg = np.concatenate([lbg.ravel(), [self.need]])
-        self.ubg = np.concatenate([ubg.ravel(), [math.inf]])
-        # The QP keeps `margin` to every position row, which absorbs the difference
-        # between its linear model and the exact rollout; the rollout is held to the
-        # stated rows themselves (acceleration rows exactly, to solver precision).
-        slack = np.full((n, rows), s.margin)
-        slack[:, 0] = 1e-6
-        self.tolerance = np.concatenate([slack.ravel(), [s.margin]])
-        self.length, self.time_gap = car.length, limits.ttc
-
-    def _caps(self, ends: np.ndarray, lane_now: np.ndarray) -> np.ndarray:
-        """x̄_k: the centre stays short of restricted regions the footprint would overlap,
-        and of a checkpoint window's end until the checkpoint's lane is reached."""
-        f, mission = self.fallback, self.fallback.mission
-        road, car, margin = mission.road, mission.vehicle, f.settings.margin
-        cap = np.full(self.n, math.inf)
-        low, high = ends[:, 1] - car.width / 2 - margin, ends[:, 1] + car.width / 2 + margin
-        for region in mission.restricted:
-            top = region.lanes[0] * road.lane_width - road.lane_width / 2
-            bottom = region.lanes[1] * road.lane_width + road.lane_width / 2
-            overlaps = (high > top) & (low < bottom)
-            if self.inp.x < region.start:
-                cap = np.where(overlaps, np.minimum(cap, region.start - margin), cap)
-        checkpoint = f.lanes.next_checkpoint(self.inp.x, self.inp.visited)
-        if checkpoint is not None and self.plan.target == checkpoint.lane:
-            outside = lane_now != checkpoint.lane
-            cap = np.where(outside, np.minimum(cap, checkpoint.end - margin), cap)
-        return cap
-
-    def _need(self) -> float:
-        """x_need: how far the plan must get so that, at the speed limit after it, the goal
-        fits the time budget and every unvisited checkpoint its deadline."""
-        f, mission, inp = self.fallback, self.fallback.mission, self.inp
-        v, end = mission.road.speed_limit, inp.time + self.n * f.settings.step
-        need = -math.inf
-        if mission.budget.time is not None:
-            need = max(need, mission.goal.start - v * (mission.budget.time - end))
-        for checkpoint in mission.checkpoints:
-            if checkpoint.deadline is not None and checkpoint.name not in inp.visited:
-                need = max(need, checkpoint.start - v * (checkpoint.deadline - end))
-        return need
-
-    def cosines(self, frames: np.ndarray) -> np.ndarray:
-        """c_f of each frame (m, N): the forward share of the speed on the rollout `frames`."""
-        x = np.concatenate([[self.inp.x], frames[:, 0]])
-        v = np.concatenate([[self.inp.speed], frames[:-1, 3]])
-        moved = np.diff(x)
-        moving = np.abs(v) > 1e-9
-        c = np.where(moving, moved / np.where(moving, v, 1.0) / self.frame_dt, 1.0)
-        return c.reshape(self.n, self.m).T
-
-    def violation(self, frames: np.ndarray, speeds: np.ndarray, v0: float) -> float:
-        """The largest amount by which an active row fails on the exact rollout, beyond the
-        QP's margin, m (0: none)."""
-        ends = frames[self.m - 1 :: self.m]
-        x, v = ends[:, 0], ends[:, 3]
-        starts = np.concatenate([[v0], ends[:-1, 3]])
-        rows = np.empty((self.n, rows_per_step(SLOTS)))
-        held = speeds[np.minimum(np.arange(self.n), len(speeds) - 1)]
-        rows[:, 0] = (held - starts) / self.fallback.config.gains.tau_acc
-        rows[:, 1 : 1 + SLOTS] = self.side[None, :] * (self.bound - x[:, None])
-        rows[:, 1 + SLOTS : 1 + 2 * SLOTS] = (
-            self.bound - x[:, None] - self.length - self.time_gap * (v[:, None] - self.lowest)
-        )
-        rows[:, -1] = x
-        values = np.concatenate([rows.ravel(), [x[-1]]])
-        short = np.maximum(self.lbg - self.tolerance - values, 0.0)
-        over = np.maximum(values - self.ubg - self.tolerance, 0.0)
-        short[-1] = 0.0  # the budget's progress row is soft: a late plan can still be the best
-        return max(float(np.max(np.maximum(short, over))), self._off_road(frames))
-
-    def _off_road(self, frames: np.ndarray) -> float:
-        """How far the footprint leaves the road on `frames`, m, for an ego that starts on
-        it (0 otherwise: a plan cannot undo where the ego already is)."""
-        road, car = self.fallback.mission.road, self.fallback.mission.vehicle
-        left, right = -road.lane_width / 2, (road.lanes - 1) * road.lane_width + road.lane_width / 2
-
-        def margin(y: np.ndarray) -> np.ndarray:
-            return np.minimum(y - car.width / 2 - left, right - (y + car.width / 2))
-
-        if float(margin(np.array([self.inp.y]))[0]) < 0:
-            return 0.0
-        return float(max(0.0, -np.min(margin(frames[:, 1]))))
-
-
-class _Neighbours:
-    """The leader and the follower in the ego's lane and its two neighbours, with their
-    reachable bounds at the end of every planned step (computed once per solve); slot
-    `EMPTY` is a vehicle parked far ahead, whose rows never hold."""
-
-    EMPTY = 0
-
-    def __init__(self, fallback: MPCFallback, inp: MonitorInput, lane: int) -> None:
-        road, s = fallback.mission.road, fallback.settings
-        others = inp.others
-        lanes = lane_index(others.y, road.lane_width, road.lanes) if len(others) else np.zeros(0)
-        index: list[int] = []
-        sides: list[float] = [1.0]
-        self.slots: dict[int, list[int]] = {}
-        for near in (lane - 1, lane, lane + 1):
-            in_lane = np.flatnonzero(lanes == near)
-            ahead = in_lane[others.x[in_lane] > inp.x]
-            behind = in_lane[others.x[in_lane] <= inp.x]
-            slots = []
-            for group, side, pick in ((ahead, 1.0, np.argmin), (behind, -1.0, np.argmax)):
-                if group.size:
-                    index.append(int(group[pick(others.x[group])]))
-                    sides.append(side)
-                    slots.append(len(index))
-            self.slots[near] = slots
-        times = (np.arange(fallback.checked_steps) + 1) * s.step
-        x = np.concatenate([[_FAR], others.x[index]])
-        y = np.concatenate([[-_FAR], others.y[index]])
-        vx = np.concatenate([[0.0], others.vx[index]])
-        chosen = OtherVehicles(x, y, vx, vx, np.zeros_like(x), np.zeros(x.shape, dtype=int))
-        sets = reachable_sets(chosen, times, road.speed_limit, fallback.traffic)
-        self.side = np.array(sides)
-        """+1 ahead, −1 behind, per slot."""
-        self.bound = np.where(self.side[None, :] > 0, sets.x_low, sets.x_high)
-        """Position bound per step and slot, (N, slots): lowest ahead, highest behind."""
-        self.lowest = sets.speed_low
-        """Lowest speed per step and slot, m/s."""
-        self.y = y
-        self.reach = fallback.traffic.lateral_reach(times)[:, None]
-
-    def of(self, plan: LanePlan) -> np.ndarray:
-        """The `SLOTS` slots the speed problem constrains along `plan`."""
-        picked = [slot for lane in dict.fromkeys((plan.start, plan.target))
-                  for slot in self.slots.get(lane, [])]
-        return np.array(picked + [self.EMPTY] * (SLOTS - len(picked)), dtype=int)

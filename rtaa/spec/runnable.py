@@ -1,8 +1,10 @@
 """What `rtaa check` must reject or flag so that a spec it accepts also runs
 and means what its author thinks.
 
-- E-RANGE: the monitor's step (the world's decision period) is not a whole
-  number of simulation frames; the world holds commands for whole frames.
+- E-RANGE: the monitor's step (the world's decision period), or the step of a
+  planning fallback (any but ``conservative``, which holds one command per
+  period), is not a whole number of simulation frames; the world holds
+  commands for whole frames.
 - E-CONFLICT: the vehicle starts inside a restricted region (the mission would
   fail at its first frame).
 - W-START: the start speed is far above the speed limit.
@@ -64,6 +66,8 @@ def fault_spans(tree: ast.SpecFile) -> dict[str, ast.Span]:
 
 def _frames(mission: Mission) -> Iterator[Finding]:
     periods = {"monitor.step": mission.monitor.step}
+    if mission.fallback.kind != "conservative":  # a planning fallback holds each step
+        periods["fallback.step"] = mission.fallback.step
     whole = True
     for f in frame_findings(mission.simulation.frequency, periods):
         whole = False
