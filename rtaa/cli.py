@@ -22,7 +22,13 @@ from typing import Annotated, Any
 
 import typer
 
-from rtaa.outputs import Interrupted, environment_message, output_problem, seed_problem, write_text
+from rtaa.outputs import (
+    environment_message,
+    interrupted_message,
+    output_problem,
+    seed_problem,
+    write_text,
+)
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import CheckResult, check_file
 from rtaa.spec.diagnostics import SpecError, did_you_mean, render
@@ -44,6 +50,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+
 
 def _version(value: bool) -> None:
     if value:
@@ -326,8 +333,7 @@ def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bo
             outcome = episode.run(on_step, on_start=on_start)
         except KeyboardInterrupt:
             # Said here: the command-line framework swallows a KeyboardInterrupt silently.
-            stop = Interrupted(decisions[0], writer is not None)
-            typer.echo(f"rtaa: {stop.message()}", err=True)
+            typer.echo(f"rtaa: {interrupted_message(decisions[0], writer is not None)}", err=True)
             raise typer.Exit(130) from None
         finally:
             if writer is not None:
@@ -381,9 +387,8 @@ def main() -> None:
         app()
     except SystemExit:
         raise
-    except KeyboardInterrupt as err:
-        message = err.message() if isinstance(err, Interrupted) else "interrupted"
-        typer.echo(f"rtaa: {message}", err=True)
+    except KeyboardInterrupt:
+        typer.echo("rtaa: interrupted", err=True)
         sys.exit(130)
     except OSError as err:  # the environment's, not rtaa's: a full disk, a read-only place
         if os.environ.get("RTAA_DEBUG"):

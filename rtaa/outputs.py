@@ -20,8 +20,8 @@ from pathlib import Path
 
 __all__ = [
     "SEED_RANGE",
-    "Interrupted",
     "environment_message",
+    "interrupted_message",
     "output_problem",
     "seed_problem",
     "write_text",
@@ -31,22 +31,12 @@ SEED_RANGE = (0, 2**32 - 1)
 """Seeds an episode accepts (numpy's and highway-env's seeding range)."""
 
 
-class Interrupted(KeyboardInterrupt):
-    """Raised when Ctrl-C stops an episode; carries how many decisions the
-    trace holds complete."""
-
-    def __init__(self, decisions: int, traced: bool) -> None:
-        super().__init__(decisions)
-        self.decisions = decisions
-        """Decisions completed (and, with a trace, written in full)."""
-        self.traced = traced
-        """A trace was being written."""
-
-    def message(self) -> str:
-        """The one line the command line prints."""
-        if self.traced:
-            return f"interrupted; the trace holds {self.decisions} complete decisions"
-        return f"interrupted after {self.decisions} decisions"
+def interrupted_message(decisions: int, traced: bool) -> str:
+    """The one line Ctrl-C prints: how many decisions completed (and, with a
+    trace, are written in full)."""
+    if traced:
+        return f"interrupted; the trace holds {decisions} complete decisions"
+    return f"interrupted after {decisions} decisions"
 
 
 def seed_problem(seed: int) -> str | None:
