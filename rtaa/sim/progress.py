@@ -18,6 +18,7 @@ import numpy as np
 from rtaa.model import platform
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import Sample
+from rtaa.spec.frames import time_test
 from rtaa.spec.mission import Mission
 
 __all__ = ["Cause", "MissionStatus", "ProgressTracker", "cause_of_violation"]
@@ -67,7 +68,8 @@ def cause_of_violation(violation: str, mission: Mission, sample: Sample) -> Caus
     kind, _, name = violation.partition(" ")
     if kind == "checkpoint":
         checkpoint = mission.checkpoint(name)
-        late = checkpoint.deadline is not None and sample.time > checkpoint.deadline
+        late = checkpoint.deadline is not None and time_test(
+            ">", checkpoint.deadline, mission.simulation.frequency).holds(sample)  # on frames
         if late and sample.position <= checkpoint.end:
             return Cause.DEADLINE
         return Cause.MISSED_CHECKPOINT
