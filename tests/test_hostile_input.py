@@ -120,6 +120,22 @@ def test_a_denormal_step_is_a_range_error_not_an_overflow() -> None:
 def test_the_decision_period_must_be_whole_frames(step: str, frequency: str, ok: bool) -> None:
     text = BASE.replace("step 1 s", f"step {step}").replace("frequency 15 Hz",
                                                               f"frequency {frequency}")
+    # The conservative fallback plans no steps, so only the decision period is judged.
+    text = text.replace("fallback mpc { horizon 15; step 0.2 s }", "fallback conservative")
+    assert ("E-RANGE" not in _codes(text)) is ok
+
+
+@pytest.mark.parametrize(("block", "frequency", "ok"), [
+    ("fallback mpc { horizon 15; step 0.2 s }", "15 Hz", True),
+    ("fallback mpc { horizon 15; step 0.1 s }", "15 Hz", False),
+    ("fallback mpc { horizon 15; step 0.2 s }", "7 Hz", False),
+    ("fallback mpc { horizon 15 }", "7 Hz", True),  # the default step, in whole frames
+    ("fallback conservative", "7 Hz", True),
+])
+def test_a_planning_fallbacks_step_must_be_whole_frames(block: str, frequency: str, ok: bool
+                                                        ) -> None:
+    text = BASE.replace("step 1 s", "step 1 s").replace("frequency 15 Hz", f"frequency {frequency}")
+    text = text.replace("fallback mpc { horizon 15; step 0.2 s }", block)
     assert ("E-RANGE" not in _codes(text)) is ok
 
 

@@ -310,7 +310,7 @@ class Order(Node):
 
 @dataclass(frozen=True)
 class Fallback(Node):
-    """``fallback KIND { ... }``."""
+    """``fallback KIND { ... }``, or ``fallback KIND`` with no settings (an empty block)."""
 
     kind: Ident
     body: Block

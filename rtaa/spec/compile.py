@@ -8,6 +8,7 @@ form for programs: it returns a `Mission` or raises `SpecError`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Collection
 from dataclasses import dataclass, field
@@ -115,6 +116,7 @@ class _MissionCompiler:
         self.checker = checker
         self.fallback_kinds = None if fallback_kinds is None else sorted(fallback_kinds)
         self.spans: dict[str, ast.Span] = {}
+        self._fallback_step_written = False
 
     def compile(self, tree: ast.SpecFile) -> m.Mission | None:
         missions = [d for d in tree.declarations if isinstance(d, ast.MissionDecl)]
@@ -140,7 +142,11 @@ class _MissionCompiler:
             return None
         frequency = mission["simulation"].frequency  # type: ignore[attr-defined]
         schedules = schedules_on_frames(schedules, frequency)  # faults fire on frames too
-        return m.Mission(**{**mission, "schedules": schedules})  # type: ignore[arg-type]
+        fallback = mission["fallback"]
+        if not self._fallback_step_written:  # the default step, in whole frames here
+            frames = max(1, round(m.FallbackSettings.step * frequency))
+            fallback = dataclasses.replace(fallback, step=frames / frequency)  # type: ignore[type-var]
+        return m.Mission(**{**mission, "schedules": schedules, "fallback": fallback})  # type: ignore[arg-type]
 
     # --- mission ------------------------------------------------------------------
 
@@ -409,6 +415,7 @@ class _MissionCompiler:
         return tuple(seen)
 
     def _fallback(self, node: ast.Fallback | None) -> m.FallbackSettings:
+        self._fallback_step_written = False
         if node is None:
             return m.FallbackSettings()
         self.spans["fallback"] = node.kind.span
@@ -419,6 +426,7 @@ class _MissionCompiler:
             )
             self.checker.error("E-UNKNOWN", node.kind, f"unknown fallback '{node.kind.name}'", hint)
         values = read_block(self.checker, node.body, "'fallback'", FALLBACK, node)
+        self._fallback_step_written = "step" in values
         deadline, where = values.get("deadline", (None, None))
         if deadline is not None and where is not None and deadline > m.MAX_FALLBACK_DEADLINE:
             self.checker.error(

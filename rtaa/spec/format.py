@@ -213,6 +213,8 @@ class _Layout:
             self.container(node.kind, node, node.body.statements, depth, gap)
         elif isinstance(node, ast.Region):
             self.container(f"{node.kind} {node.name.name}", node, node.body.statements, depth, gap)
+        elif isinstance(node, ast.Fallback) and not node.body.statements:
+            self.lines.append(_Line(depth, f"fallback {node.kind.name}", "leaf", node, gap))
         elif isinstance(node, ast.Fallback):
             self.container(f"fallback {node.kind.name}", node, node.body.statements, depth, gap)
         elif isinstance(node, ast.Fault):

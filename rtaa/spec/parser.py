@@ -137,8 +137,12 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
         return ast.Order(tuple(self._name(t) for t in children), span=self._s(meta))
 
     def fallback(self, meta, children):
-        kind, body = children
-        return ast.Fallback(self._name(kind), body, span=self._s(meta))
+        # `fallback conservative` alone is the kind with no settings: an empty block.
+        kind, body = (children[0], children[1]) if len(children) > 1 else (children[0], None)
+        span = self._s(meta)
+        if body is None:
+            body = ast.Block((), span=span)
+        return ast.Fallback(self._name(kind), body, span=span)
 
     def rule(self, meta, children):
         name, pattern = children
@@ -147,6 +151,8 @@ class _ToAst(Transformer[Token, ast.SpecFile]):
     # blocks
     def block(self, meta, children):
         return ast.Block(tuple(children), span=self._s(meta))
+
+    fallback_block = block
 
     def setting(self, meta, children):
         key, value = children

@@ -47,6 +47,7 @@ def runnable(mission: Mission) -> tuple[Finding, ...]:
     """Every finding of this module about `mission`, in the order listed above."""
     return (
         *_frames(mission),
+        *_fallback_step(mission),
         *_start(mission),
         *_short_windows(mission),
         *_inert_faults(mission),
@@ -66,8 +67,6 @@ def fault_spans(tree: ast.SpecFile) -> dict[str, ast.Span]:
 
 def _frames(mission: Mission) -> Iterator[Finding]:
     periods = {"monitor.step": mission.monitor.step}
-    if mission.fallback.kind != "conservative":  # a planning fallback holds each step
-        periods["fallback.step"] = mission.fallback.step
     whole = True
     for f in frame_findings(mission.simulation.frequency, periods):
         whole = False
@@ -81,6 +80,25 @@ def _frames(mission: Mission) -> Iterator[Finding]:
             f" × {monitor.step:g} s × {frequency:g} Hz); at most {MAX_PREDICTED_FRAMES}",
             "shorten the horizon or the step, or lower the frequency",
         )
+
+
+def _fallback_step(mission: Mission) -> Iterator[Finding]:
+    """A planning fallback (any but ``conservative``) holds each step for whole frames,
+    as the world does (to the tolerance the fallback itself applies: the compiled
+    default is the whole number of frames nearest 0.2 s, a float)."""
+    fallback, frequency = mission.fallback, mission.simulation.frequency
+    frames = fallback.step * frequency
+    whole = round(frames) >= 1 and abs(frames - round(frames)) <= 1e-6
+    if fallback.kind == "conservative" or whole:
+        return
+    below = max(1, int(frames))
+    choices = " or ".join(f"{n / frequency:.6g} s" for n in sorted({below, below + 1}))
+    yield Finding(
+        "E-RANGE", "fallback.step",
+        f"fallback step {fallback.step:g} s is not a whole number of frames at {frequency:g} Hz"
+        f" ({frames:.6g} frames)",
+        f"a planning fallback holds each step for whole frames of 1/{frequency:g} s: try {choices}",
+    )
 
 
 def _start(mission: Mission) -> Iterator[Finding]:
