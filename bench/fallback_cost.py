@@ -1,18 +1,25 @@
 """Time the MPC fallback on rejected decision states: median and p99 at N = 10 and 20.
 
 Usage: python bench/fallback_cost.py [--states 500] [--vehicles 20] [--traffic nominal]
-                                     [--seeds-from 100] [--repeat 3] [--no-ipopt]
+                                     [--seeds-from 100] [--no-ipopt]
 
 Decision states are real and rejected: the three shipped layouts run in
 highway-env with `--vehicles` other vehicles under each of their six fault
 schedules (seeds `--seeds-from`, +1, ...), guarded by the successor-safe monitor
 with `--traffic`; every input the monitor rejects is kept, until `--states`.
-Each state is then handed `--repeat` times to the MPC fallback at N = 10 and
-N = 20 (δ = 0.2 s, the shipped specs' step), with the default QP solver (DAQP
-under sqpmethod) and, on the same states in the same run, with ipopt on the same
-problem; the ratio of the medians is printed. `FallbackResult.elapsed` is the
-time of the whole `solve` (every lane plan, its rollouts and checks). The
-emergency outcomes are split by cause.
+Each state is then handed to the MPC fallback at N = 10 and N = 20 (δ = 0.2 s,
+the shipped specs' step), in the order the episodes met them (warm-started from
+the previous solve; reset when a new episode begins), with the default QP solver
+(DAQP under sqpmethod) and, on the same states in the same run, with ipopt on
+the same problem; the ratio of the medians is printed. `FallbackResult.elapsed`
+is the time of the whole `solve` (every lane plan, its rollouts and checks).
+An outcome is an emergency when the fallback returns one (its cause) or when
+the assurance loop would run the emergency law because the monitor's own
+S_p ∩ S_m check rejects the plan and every alternative ("plan rejected"); those
+are split by whether any held command (every lane, speeds 0 to the limit in
+2.5 m/s steps) passes the monitor there — when none does, the state is already
+lost and the emergency law is the only answer — and the share among the others
+is printed too.
 
 Targets: median ≤ 1.5 ms at N = 10 and ≤ 3.5 ms at N = 20, p99 ≤ 10 ms, emergency
 outcomes ≤ 2 %. The fallback's wall-clock deadline is lifted here (10 s), so
@@ -31,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from rtaa.fallback import make_fallback
+from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import register_monitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
@@ -41,7 +49,8 @@ from rtaa.spec.mission import Mission
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 
-_REJECTED: list[tuple[Mission, MonitorInput]] = []
+_REJECTED: list[tuple[Mission, MonitorInput, int]] = []
+_EPISODE = [0]
 
 
 @register_monitor("rtaa-recording")
@@ -51,7 +60,7 @@ class _Recording(SuccessorSafeMonitor):
     def decide(self, inp, u_nom):  # type: ignore[no-untyped-def]
         decision = super().decide(inp, u_nom)
         if not decision.accepted:
-            _REJECTED.append((self.mission, inp))
+            _REJECTED.append((self.mission, inp, _EPISODE[0]))
         return decision
 
 
@@ -72,6 +81,7 @@ def rejected_states(count: int, vehicles: int, traffic: str, first_seed: int):
                 )  # fmt: skip
                 run_episode(mission, settings)
                 episodes += 1
+                _EPISODE[0] = episodes
         seed += 1
     return _REJECTED[:count], episodes
 
@@ -82,29 +92,48 @@ def _stats(values: list[float]) -> str:
     return f"median {median:.3f} ms, p99 {p99:.3f} ms, max {ms.max():.2f} ms"
 
 
-def time_solver(states, horizon: int, solver: str, traffic: str, repeat: int):
-    """Per-state best-of-`repeat` solve times, and the statuses/causes of the first solve."""
-    fallbacks = {}
+def time_solver(states, horizon: int, solver: str, traffic: str):
+    """Solve times of every state in episode order, and the outcome (ok or the
+    emergency's cause) that the assurance loop would act on."""
+    fallbacks, monitors = {}, {}
     times, outcomes = [], collections.Counter()
-    for mission, inp in states:
+    episode = None
+    for mission, inp, number in states:
         key = id(mission)
         if key not in fallbacks:
             fallbacks[key] = make_fallback(
                 "mpc", mission, traffic=traffic, horizon=horizon, step=0.2, solver=solver,
                 deadline=10.0,
             )  # fmt: skip
+            monitors[key] = SuccessorSafeMonitor(mission, traffic=traffic)
         fallback = fallbacks[key]
-        best = float("inf")
-        for r in range(repeat):
+        if number != episode:
             fallback.reset()
-            result = fallback.solve(inp)
-            best = min(best, result.elapsed)
-            if r == 0:
-                cause = result.cause or ""
-                kind = cause.split(":")[0].split(" (")[0] if result.status == "emergency" else "ok"
-                outcomes[kind] += 1
-        times.append(best)
+            episode = number
+        result = fallback.solve(inp)
+        times.append(result.elapsed)
+        if result.status == "emergency":
+            outcomes[(result.cause or "").split(":")[0].split(" (")[0]] += 1
+        elif any(monitors[key].check_plan(inp, r.plan).accepted
+                 for r in (result, *result.alternatives)):
+            outcomes["ok"] += 1
+        elif _some_command_passes(monitors[key], mission, inp):
+            outcomes["plan rejected"] += 1
+        else:
+            outcomes["plan rejected, no command passes"] += 1
     return times, outcomes
+
+
+def _some_command_passes(monitor: SuccessorSafeMonitor, mission: Mission, inp) -> bool:
+    """Whether any held command (every lane, target speeds 0, 2.5, ... m/s up to the limit)
+    passes the monitor at `inp`: when none does, the state is lost for every command a
+    planner could hold, and the emergency law is the loop's only answer."""
+    road = mission.road
+    speeds = np.arange(0.0, road.speed_limit + 1e-9, 2.5)
+    return any(
+        monitor.check_plan(inp, CommandPlan.held(Command(lane, float(v)))).accepted
+        for lane in range(road.lanes) for v in speeds
+    )
 
 
 def main() -> None:
@@ -113,7 +142,6 @@ def main() -> None:
     parser.add_argument("--vehicles", type=int, default=20)
     parser.add_argument("--traffic", default="nominal")
     parser.add_argument("--seeds-from", type=int, default=100)
-    parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-ipopt", action="store_true")
     args = parser.parse_args()
     start = time.perf_counter()
@@ -122,10 +150,10 @@ def main() -> None:
           f"({args.vehicles} vehicles, traffic {args.traffic}), sampled in "
           f"{time.perf_counter() - start:.0f} s")
     for horizon in (10, 20):
-        times, outcomes = time_solver(states, horizon, "daqp", args.traffic, args.repeat)
+        times, outcomes = time_solver(states, horizon, "daqp", args.traffic)
         line = f"N={horizon:2d} daqp : {_stats(times)}"
         if not args.no_ipopt:
-            slow, _ = time_solver(states, horizon, "ipopt", args.traffic, 1)
+            slow, _ = time_solver(states, horizon, "ipopt", args.traffic)
             ratio = statistics.median(slow) / statistics.median(times)
             line += f"   | ipopt: {_stats(slow)}  (ipopt / daqp median ×{ratio:.1f})"
         print(line)
@@ -134,6 +162,10 @@ def main() -> None:
         causes = ", ".join(f"{k} {v}" for k, v in outcomes.most_common() if k != "ok")
         share = emergencies / total
         print(f"       emergency outcomes {emergencies}/{total} = {share:.3f} ({causes or 'none'})")
+        lost = outcomes["plan rejected, no command passes"]
+        avoidable = (emergencies - lost) / max(total - lost, 1)
+        print(f"       where some held command passes the monitor: {emergencies - lost}/"
+              f"{total - lost} = {avoidable:.3f}")
 
 
 if __name__ == "__main__":

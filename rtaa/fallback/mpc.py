@@ -81,10 +81,12 @@ class MPCSettings:
     """Ranking cost per lane a plan ends from the lane the mission wants."""
     margin: float = 0.5
     """Extra distance kept to gaps, regions and window ends, m."""
-    plans: int = 2
-    """Admissible-looking plans to find: the best and its alternatives. Lane plans are
-    tried best first, so once this many are found the rest (ending further from the
-    lane the mission wants, so ranked lower) are not solved."""
+    plans: int = 1
+    """Admissible-looking plans to find: the best, then alternatives for the loop to
+    check should the best fail its check. Lane plans are tried best first, so once
+    this many are found the rest are not solved. On 200 rejected states of faulted
+    runs (bench/fallback_cost.py) a second plan never passed where the first had
+    failed, and cost a QP each: the default is 1."""
     max_acceleration: float = 6.0
     """Largest planned acceleration, m/s² (the physical limit highway-env gives its own
     traffic, `IDMVehicle.ACC_MAX`; the ego's tracking law itself has none)."""
@@ -200,14 +202,14 @@ class MPCFallback(Fallback):
             if not candidate.solution.success:
                 failures.append(f"{plan.label}: {candidate.solution.status}")
             candidates.append(candidate)
-            if sum(c.admissible for c in candidates) >= s.plans:
-                break  # later plans rank lower (they end further from the lane wanted)
             if time.perf_counter() - start > s.deadline:
                 took = 1e3 * (time.perf_counter() - start)
                 return self._emergency(
                     inp, f"deadline {1e3 * s.deadline:g} ms overrun (took {took:.1f} ms)", start,
                     iterations,
                 )  # fmt: skip
+            if sum(c.admissible for c in candidates) >= s.plans:
+                break  # the rest are tried only when these are not enough
         if failures and len(failures) == len(candidates):
             return self._emergency(inp, "solver failed: " + "; ".join(failures), start, iterations)
         admissible = sorted(

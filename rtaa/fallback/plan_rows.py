@@ -45,7 +45,7 @@ if TYPE_CHECKING:
 
 __all__ = ["SLOTS", "PlanRows", "Traffic"]
 
-SLOTS = 6
+SLOTS = 4
 """Vehicles the speed problem constrains; the rest of the near ones are checked only."""
 
 _FAR = 1e6
