@@ -262,3 +262,47 @@ def test_a_plan_shorter_than_a_period_has_no_delayed_change_and_runs_what_it_rol
         m = fallback.frames_per_step
         np.testing.assert_allclose(frames[m - 1 :: m][:, :2],
                                    plan.predicted[:, :2], atol=1e-9)
+
+
+@pytest.mark.parametrize("path", LAYOUTS, ids=lambda p: p.stem)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_with_the_mpc_what_runs_after_a_rejection_passes_the_monitor_or_is_the_emergency_law(
+    path, data
+):
+    """The assurance loop around the successor-safe monitor and the MPC fallback: it
+    never raises, runs a finite command on the road, and after a rejection runs either
+    a plan the monitor's own check accepts or the emergency law."""
+    from rtaa.assurance import AssuranceLoop
+    from rtaa.fallback import EmergencyLaw
+    from rtaa.model.command import CommandPlan
+    from rtaa.monitor.successor import SuccessorSafeMonitor
+    from rtaa.testing import commands
+
+    fallback = _mpc(path)
+    judge = _judge(path)
+    inp = data.draw(monitor_inputs(fallback.mission, max_vehicles=10))
+    u_nom = data.draw(commands(fallback.mission))
+    step = AssuranceLoop(judge, fallback, deadline=10.0).step(inp, u_nom)
+    command = step.command
+    assert math.isfinite(command.target_speed)
+    assert 0 <= command.target_lane < fallback.mission.road.lanes
+    if step.decision.accepted:
+        event("accepted")
+        return
+    if step.emergency:
+        event(f"emergency: {(step.cause or '').split(':')[0].split(' (')[0]}")
+        assert step.executed == EmergencyLaw(fallback.mission).command(inp)
+        return
+    event("plan verified")
+    executed = step.executed
+    plan = executed if isinstance(executed, CommandPlan) else CommandPlan.held(executed)
+    check = judge.check_plan(inp, plan)
+    assert isinstance(judge, SuccessorSafeMonitor) and check is not None and check.accepted
+
+
+@functools.cache
+def _judge(path: Path):
+    from rtaa.monitor.successor import SuccessorSafeMonitor
+
+    return SuccessorSafeMonitor(_mission(path), traffic="nominal")
