@@ -17,13 +17,13 @@ per (N, m, vehicle slots):
 
     min   −w_p · (x_N − x_0) / (v_lim · N δ)                       progress
           + w_c · Σ_k (u_k − u_{k−1})²                             comfort
-          + Σ_k (w_1 s_k + w_2 s_k²), k = 0..N                       soft constraints
+          + Σ_k (w_1 s_k + w_2 s_k²) + (w_1 s_T + w_2 s_T²)/100       soft constraints
     s.t.  0 ≤ u_k ≤ v_max,  s_k ≥ 0
           a_min ≤ (u_k − v_k) / τ_acc ≤ a_max                      (hard) a car can drive it
           side_i · (a_ik − x_k) + s_k ≥ L + gap                    S_p gap, vehicle i
           a_ik − x_k − L − τ · (v_k − b_ik) + s_k ≥ 0              S_p TTC, leader i
           x_k − s_k ≤ x̄_k                                          restricted / checkpoint
-          x_N + s_N ≥ x_need                                       budget and deadline
+          x_T + s_T ≥ x_need                                       budget and deadline
 
 with weights (w_p, w_c, w_1, w_2) = (3, 0.02, 10³, 10²): 1 m/s more over a
 4 s check at a 25 m/s limit is worth 3 · 4 / 100 = 0.12, more than the comfort
@@ -130,7 +130,9 @@ class SpeedProblem:
                 previous = u[k - 1] if k else u_prev
                 cost += w_c * (u[k] - previous) ** 2
         rows.append(x + s[total])
-        cost += w_1 * s[total] + w_2 * s[total] ** 2 - w_p * (x - x0) / scale
+        # The progress row is a preference, not a safety row: its slack costs a hundredth,
+        # so no cap or gap is given up for it.
+        cost += (w_1 * s[total] + w_2 * s[total] ** 2) / 100 - w_p * (x - x0) / scale
         parameters = ca.vertcat(
             x0, v0, u_prev, scale, ca.vec(c), ca.vec(bound), ca.vec(lowest), side
         )
