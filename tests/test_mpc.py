@@ -201,7 +201,13 @@ def test_lane_plans_change_one_lane_at_most_and_start_in_the_ego_lane():
                 assert isinstance(plan, LanePlan)
                 assert plan.start == lane
                 assert abs(plan.target - lane) <= 1
-                assert 0 <= plan.target < mission.road.lanes
+                commanded = [plan.lane_at(k) for k in range(15)]
+                assert all(0 <= c < mission.road.lanes for c in commanded)
+                # at most one lane further per decision period (5 steps), as the world moves
+                periods = [lane] + commanded[::5]
+                assert all(abs(b - a) <= 1 for a, b in zip(periods, periods[1:], strict=False))
+                if desired != lane and abs(desired - lane) > 1:
+                    assert any(p.final == desired for p in lanes.candidates(lane, desired, 5))
 
 
 def test_the_world_executes_an_mpc_plan_as_the_fallback_predicted_it():

@@ -13,11 +13,13 @@ which lane the mission wants (`MissionLanes.desired`):
 3. in either case, not a lane that a restricted region covers over the stretch
    the ego reaches within the look-ahead: the nearest lane outside it instead.
 
-The plans (`candidates`): toward the desired lane now, toward it one decision
-period later (slow first, so a gap can open), and staying; when the desired
-lane is the current one, staying first and the two neighbours as escapes (a
-stopped car ahead). Every plan changes at most one lane, the world's own limit
-per decision period, so the world's one-lane clamp never alters a plan.
+The plans (`candidates`): all the way to the desired lane when it is two or
+more away (one lane per decision period, from now), one lane toward it now,
+toward it one decision period later (slow first, so a gap can open), and
+staying; when the desired lane is the current one, staying first and the two
+neighbours as escapes (a stopped car ahead). A plan changes at most one lane
+per decision period, the world's own limit (its clamp is taken from the lane
+each period starts in, as the monitor's check takes it).
 """
 
 from __future__ import annotations
@@ -33,25 +35,45 @@ __all__ = ["LanePlan", "MissionLanes"]
 
 @dataclass(frozen=True)
 class LanePlan:
-    """Drive in `start` until step `change_at`, then toward `target` (one lane at most)."""
+    """Drive in `start` until step `change_at`, then toward `target` (one lane away);
+    with `further`, on toward that lane from step `further_at` (the next decision
+    period), one more lane every `period` steps, as the world allows one lane per
+    decision period."""
 
     start: int
     """The ego's lane when the plan begins."""
     target: int
-    """The lane the plan ends in."""
+    """The lane of the first change (or `start`)."""
     change_at: int
     """The fallback step (0-based) from which the command names `target`."""
+    further: int | None = None
+    """The lane further changes head for, beyond `target`; None: no further change."""
+    further_at: int = 0
+    """The step from which the command names the lane after `target`."""
+    period: int = 1
+    """Steps between further changes (a decision period's)."""
 
     def lane_at(self, step: int) -> int:
         """The commanded lane at fallback step `step`."""
+        if self.further is not None and step >= self.further_at:
+            remaining = self.further - self.target
+            moved = min(1 + (step - self.further_at) // self.period, abs(remaining))
+            return self.target + (moved if remaining > 0 else -moved)
         return self.target if step >= self.change_at else self.start
 
     @property
+    def final(self) -> int:
+        """The lane the plan ends in."""
+        return self.further if self.further is not None else self.target
+
+    @property
     def label(self) -> str:
-        """"stay", "left now", "right later", ... for traces and messages."""
+        """"stay", "left now", "right later", "left 2 lanes", ... for traces and messages."""
         if self.target == self.start:
             return "stay"
         side = "left" if self.target < self.start else "right"
+        if self.further is not None:
+            return f"{side} {abs(self.further - self.start)} lanes"
         return f"{side} {'now' if self.change_at == 0 else 'later'}"
 
 
@@ -106,10 +128,13 @@ class MissionLanes:
 
     def candidates(self, lane: int, desired: int, later: int | None) -> list[LanePlan]:
         """Lane plans from `lane`, best first; `later` is the step of a delayed change
-        (None: the plan is too short to delay one)."""
+        and of a second one, the next decision period (None: the plan is too short)."""
         lanes = self.mission.road.lanes
         toward = executable_lane(desired, lane, lanes)
         plans: list[LanePlan] = []
+        beyond = min(max(desired, 0), lanes - 1)
+        if beyond != toward and toward != lane and later is not None:
+            plans.append(LanePlan(lane, toward, 0, beyond, later, later))
         if toward != lane:
             plans.append(LanePlan(lane, toward, 0))
             if later is not None:

@@ -223,7 +223,7 @@ class MPCFallback(Fallback):
                 start, iterations,
             )  # fmt: skip
         for c in admissible:
-            key = (c.plan.target - c.plan.start, c.plan.change_at > 0)
+            key = (c.plan.final - c.plan.start, c.plan.change_at > 0)
             self._warm[key] = c.solution.speeds
         elapsed = time.perf_counter() - start
         results = [self._result(c, iterations, elapsed) for c in admissible]
@@ -265,12 +265,12 @@ class MPCFallback(Fallback):
         violation = math.inf
         if solution.success:
             violation = rows.violation(states, solution.speeds, inp.speed)
-        lane_cost = s.lane_weight * abs(plan.target - desired) + 0.01 * (plan.change_at > 0)
+        lane_cost = s.lane_weight * abs(plan.final - desired) + 0.01 * (plan.change_at > 0)
         return _Candidate(plan, solution, states, violation, solution.cost + lane_cost)
 
     def _guess(self, plan: LanePlan, speed: float) -> np.ndarray:
         n = self.settings.horizon
-        previous = self._warm.get((plan.target - plan.start, plan.change_at > 0))
+        previous = self._warm.get((plan.final - plan.start, plan.change_at > 0))
         if previous is None:
             return np.full(n, speed)
         shift = self.steps_per_period
@@ -302,7 +302,7 @@ class MPCFallback(Fallback):
             cost=c.cost,
             iterations=iterations, elapsed=elapsed,
             diagnostics={"slack": c.solution.slack, "violation": c.violation,
-                         "target_lane": float(c.plan.target), "change_at": float(c.plan.change_at)},
+                         "target_lane": float(c.plan.final), "change_at": float(c.plan.change_at)},
         )  # fmt: skip
 
     def _emergency(

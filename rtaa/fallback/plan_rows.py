@@ -147,7 +147,7 @@ class PlanRows:
             if self.inp.x < region.start:
                 cap = np.where(overlaps, np.minimum(cap, region.start - margin), cap)
         checkpoint = f.lanes.next_checkpoint(self.inp.x, self.inp.visited)
-        if checkpoint is not None and self.plan.target == checkpoint.lane:
+        if checkpoint is not None and self.plan.final == checkpoint.lane:
             outside = lane_now != checkpoint.lane
             cap = np.where(outside, np.minimum(cap, checkpoint.end - margin), cap)
         return cap
