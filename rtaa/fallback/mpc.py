@@ -9,30 +9,37 @@ with the monitor's own S_p ∩ S_m before it runs.
 
 How the non-convex parts are handled. Lanes are discrete and so are the two
 ways around a restricted region or a slow leader; no smooth problem chooses
-between them. So the fallback enumerates a few lane plans
-(`rtaa.fallback.lane_plans`: toward the lane the mission wants now, toward it
-one decision period later, stay; or stay and the two escapes) and, for each,
-solves the speed problem of `rtaa.fallback.speed_ocp` — an OCP over the N target
-speeds along that plan, a QP because along a fixed lane plan the tracking law's
-longitudinal motion is linear. The mission enters three ways:
+between them. So the fallback enumerates a few lane plans, best first
+(`rtaa.fallback.lane_plans`: all the way to the lane the mission wants, one
+lane per decision period; one lane toward it now; one lane a period later;
+stay; or stay and the two escapes) and, for each, solves the speed problem of
+`rtaa.fallback.speed_ocp` — an OCP over the N target speeds along that plan, a
+QP because along a fixed lane plan the tracking law's longitudinal motion is
+linear (the path–speed decomposition of on-road motion planners). The mission
+enters three ways (`rtaa.fallback.plan_rows`):
 
-- constraints: S_p against the leaders and followers of the lanes the plan
-  occupies, predicted with the monitor's traffic model (`Fallback.traffic`);
-  the ego's centre kept short of a restricted region its footprint would
-  overlap; short of a checkpoint window's end until the checkpoint's lane is
-  reached; far enough along for the time budget and the checkpoint's deadline;
-  the road's edges: every plan's lanes are on the road, and a plan whose
-  footprint leaves the road (from a start on it) is not used;
+- constraints: S_p against every vehicle the monitor's traffic model
+  (`Fallback.traffic`) can bring near the plan's path; the ego's centre kept
+  short of a restricted region its footprint would overlap, and short of a
+  checkpoint window's end until the checkpoint's lane is reached; far enough
+  along for the time budget and every deadline (soft); the road's edges: every
+  plan's lanes are on the road, and a plan whose footprint leaves the road
+  (from a start on it) is not used;
 - objective: progress toward the goal, then comfort (smooth target speeds);
 - ranking: a plan's cost adds 10 per lane it ends from the lane the mission
   wants, so the checkpoint's lane (or the way out of a restricted lane) comes
-  before progress.
+  before progress. Plans are tried in that order and the search stops at the
+  first `MPCSettings.plans` admissible-looking ones.
 
-Each plan's exact rollout (the shared model, `VehicleModel.frame_rollout`) is
-checked row by row with numpy; plans whose rows hold are *admissible-looking*
-and returned best first (`FallbackResult.alternatives`), the loop's own check
-decides. When none holds, when the solver fails, or when the solve overruns its
-deadline, the result is the emergency law with the cause.
+The rows hold over every step the monitor checks (H decision periods), the
+plan's last command held after its N steps, as the world and the monitor hold
+it. Each plan's exact rollout (the shared model, `VehicleModel.frame_rollout`)
+is checked row by row with numpy, against every near vehicle, in the QP's four
+slots or not; plans whose rows hold are *admissible-looking* and returned best
+first (`FallbackResult.alternatives`), and the loop's own check decides. The
+mission's temporal rules are not modelled: that check enforces them. When no
+plan holds, when the solver fails, or when the solve overruns its deadline, the
+result is the emergency law with the cause.
 
 Warm start: each plan starts from its previous solution shifted by the steps
 executed since (one decision period), else from the current speed.
