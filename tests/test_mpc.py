@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 from pathlib import Path
 
@@ -204,8 +205,8 @@ def test_lane_plans_change_one_lane_at_most_and_start_in_the_ego_lane():
                 commanded = [plan.lane_at(k) for k in range(15)]
                 assert all(0 <= c < mission.road.lanes for c in commanded)
                 # at most one lane further per decision period (5 steps), as the world moves
-                periods = [lane] + commanded[::5]
-                assert all(abs(b - a) <= 1 for a, b in zip(periods, periods[1:], strict=False))
+                periods = [lane, *commanded[::5]]
+                assert all(abs(b - a) <= 1 for a, b in itertools.pairwise(periods))
                 if desired != lane and abs(desired - lane) > 1:
                     assert any(p.final == desired for p in lanes.candidates(lane, desired, 5))
 
