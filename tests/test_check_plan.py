@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from twins import assert_judged_alike
 
 from rtaa.model.command import Command, CommandPlan
 from rtaa.monitor.base import Decision, make_monitor
@@ -71,15 +72,10 @@ def test_a_plan_is_judged_as_the_numpy_twin_executes_and_judges_it(data):
     reference = NumpyReferenceMonitor(mission, traffic="nominal").check_plan(inp, plan)
     event(f"{'accepted' if compiled.accepted else 'rejected'}"
           f"{'' if compiled.violation is None else ' in ' + compiled.violation.region}")
-    assert compiled.successors is not None and reference.successors is not None
     # As for decide: near standstill the steering law (gain L/2v) magnifies rounding;
     # a plan's speed steps reach low speeds more often than a held command (1.3e-3 m
     # seen at 4 m/s after 4 s), hence 5e-3 here.
-    np.testing.assert_allclose(compiled.successors, reference.successors, atol=5e-3)
-    assert compiled.accepted == reference.accepted
-    if compiled.violation is not None and reference.violation is not None:
-        a, b = compiled.violation, reference.violation
-        assert (a.predicate, a.region, a.step) == (b.predicate, b.region, b.step)
+    assert_judged_alike(compiled, reference, atol=5e-3)
 
 
 @LAWS

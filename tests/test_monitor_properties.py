@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
+from twins import assert_judged_alike
 
 from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
@@ -218,11 +219,6 @@ def test_compiled_monitor_decides_as_the_numpy_reference(data):
     inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
     compiled = monitor(SuccessorSafeMonitor, mission).decide(inp, u_nom)
     reference = NumpyReferenceMonitor(mission).decide(inp, u_nom)
-    assert compiled.successors is not None and reference.successors is not None
     # Near standstill highway-env's steering law divides by a speed floored at
     # 0.01 m/s, which magnifies rounding; positions still agree to a millimetre.
-    np.testing.assert_allclose(compiled.successors, reference.successors, atol=1e-3)
-    assert compiled.accepted == reference.accepted
-    if compiled.violation is not None and reference.violation is not None:
-        a, b = compiled.violation, reference.violation
-        assert (a.predicate, a.region, a.step) == (b.predicate, b.region, b.step)
+    assert_judged_alike(compiled, reference, atol=1e-3)
