@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 from rtaa.model.command import executable_lane
 from rtaa.model.compiled import compiled
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds, reachable_sets
+from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds
 from rtaa.model.state import MonitorInput, OtherVehicles
-from rtaa.monitor.admissible import platform_values
+from rtaa.monitor.admissible import platform_values, predicted_sets
 from rtaa.monitor.kernel import (
     STEP_GAP,
     STEP_LANE,
@@ -65,8 +65,9 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
     road, period = mission.road, k.frames_per_step * k.config.frame_dt
     # The vehicles as loaded, the parked ones of the empty slots included.
     slots = OtherVehicles.from_rows([(*column, 0) for column in k._others.T])
-    sets = reachable_sets(slots, period * np.arange(1, k.horizon + 1), road.speed_limit,
-                          BOUNDS[bounds])
+    loaded = dataclasses.replace(inp, others=slots)
+    sets = predicted_sets(mission, loaded, period * np.arange(1, k.horizon + 1), BOUNDS[bounds],
+                          period)
     previous_y = inp.y
     for step, (x, y, _heading, speed, _fuel) in enumerate(k.successors):
         current = int(np.clip(np.floor(previous_y / road.lane_width + 0.5), 0, road.lanes - 1))

@@ -20,12 +20,13 @@ from twins import assert_judged_alike
 
 from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import reachable_sets
+from rtaa.model.reachable import TRAFFIC_MODELS
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import (
     MissionAdmissibility,
     mission_violation,
     platform_values,
+    predicted_sets,
     region_atoms,
 )
 from rtaa.monitor.base import Decision
@@ -75,8 +76,9 @@ def verdicts(
     frames, successors = kernel.frames.copy(), decision.successors
     assert successors is not None
     np.testing.assert_array_equal(successors, frames[f - 1 :: f])
-    times = f * dt * np.arange(1, horizon + 1)
-    sets = reachable_sets(inp.others, times, road.speed_limit, judge.traffic)
+    times = dt * np.arange(1, horizon * f + 1)
+    sets = predicted_sets(mission, inp, times, judge.traffic, kernel.config.step_duration)
+    rss = judge.traffic.ego_response(kernel.config.gains.tau_acc)
     check = MissionAdmissibility(mission)
     state = check.state_of(inp)
     assert state is not None
@@ -91,14 +93,18 @@ def verdicts(
         # The lane period k drives toward, as the world executes u_nom.
         current = int(np.clip(np.floor(previous[1] / road.lane_width + 0.5), 0, road.lanes - 1))
         held = executable_lane(u_nom.target_lane, current, road.lanes)
-        values = platform_values(mission, x, y, v, held, sets.at(k - 1))
-        margins = values.margins(mission)[:, 0]
+        # S_p at every frame of period k, all driving toward the same lane.
+        period = frames[(k - 1) * f : k * f]
+        in_period = sets.during((k - 1) * f, k * f)
+        values = platform_values(
+            mission, period[:, 0], period[:, 1], period[:, 3], held, in_period, rss
+        )
+        margins = values.margins(mission)
         # Margins exactly 0 (a gap of 0 against a limit of 0) are exact in both
         # evaluations; only tiny non-zero ones could fall either side by rounding.
         tiny = np.abs(margins[margins != 0])
         nearest = min(nearest, float(np.min(tiny, initial=math.inf)))
-        gap, ttc = float(values.gap[0]), float(values.ttc[0])
-        period = frames[(k - 1) * f : k * f]
+        gap, ttc = float(values.gap[-1]), float(values.ttc[-1])
         rows = [previous, *period]
         entries = set()
         for atom in region_atoms(mission):
@@ -222,3 +228,38 @@ def test_compiled_monitor_decides_as_the_numpy_reference(data):
     # Near standstill highway-env's steering law divides by a speed floored at
     # 0.01 m/s, which magnifies rounding; positions still agree to a millimetre.
     assert_judged_alike(compiled, reference, atol=1e-3)
+
+
+# --- (f) no collision between successors ------------------------------------------------
+
+_by_model: dict[tuple[int, str], PlatformOnlyMonitor] = {}
+
+
+@settings(LAWS, max_examples=150)
+@given(data=st.data(), traffic=st.sampled_from(sorted(TRAFFIC_MODELS)))
+def test_no_accepted_commands_predicted_frame_overlaps_a_vehicles_reachable_set(data, traffic):
+    mission = data.draw(MISSIONS)
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    key = (id(mission), traffic)
+    if key not in _by_model or _by_model[key].mission is not mission:
+        # S_p only (the prediction and check of "rtaa"), so that more commands pass.
+        _by_model[key] = PlatformOnlyMonitor(mission, traffic=traffic, jit=False)
+    judge = _by_model[key]
+    decision = judge.decide(inp, u_nom)
+    event(f"{traffic}: {'accepted' if decision.accepted else 'rejected'}")
+    if not decision.accepted:
+        return
+    kernel = judge.kernel
+    frames = kernel.frames[: judge.horizon * kernel.frames_per_step]
+    times = kernel.config.frame_dt * np.arange(1, len(frames) + 1)
+    sets = predicted_sets(mission, inp, times, judge.traffic, kernel.config.step_duration)
+    car = mission.vehicle
+    # Footprints (length × width boxes) of the ego at each frame and of every position
+    # each vehicle can hold then, compared directly: they must be apart on some axis.
+    ex, ey = frames[:, :1], frames[:, 1:2]
+    apart_x = (ex + car.length / 2 <= sets.x_low - car.length / 2) | (
+        ex - car.length / 2 >= sets.x_high + car.length / 2)
+    apart_y = (ey + car.width / 2 <= sets.y_low - car.width / 2) | (
+        ey - car.width / 2 >= sets.y_high + car.width / 2)
+    counted = ~(sets.exempt & (sets.x_high <= ex)) if sets.exempt is not None else True
+    assert not np.any(counted & ~apart_x & ~apart_y)

@@ -300,13 +300,33 @@ def test_compiled_kernel_decides_as_casadis_virtual_machine():
             np.testing.assert_allclose(a.successors, b.successors, rtol=0, atol=1e-9)
 
 
-def test_nominal_traffic_accepts_following_a_leader_that_worst_case_braking_rejects():
+@pytest.mark.parametrize("traffic", ["nominal", "rss"])
+def test_following_a_leader_that_worst_case_braking_rejects_is_accepted(traffic):
     inp = situation(MISSION, 100.0, 0, others=leader(140.0, 0, 25.0))
     command = Command(0, 25.0)
-    sound = SuccessorSafeMonitor(MISSION, jit=False).decide(inp, command)
-    nominal = SuccessorSafeMonitor(MISSION, traffic="nominal", jit=False).decide(inp, command)
-    assert not sound.accepted and sound.violation is not None
-    assert sound.violation.region == "S_p" and sound.violation.step > 1
-    assert nominal.accepted
-    reference = NumpyReferenceMonitor(MISSION, traffic="nominal").decide(inp, command)
-    assert reference.accepted
+    worst = SuccessorSafeMonitor(MISSION, traffic="highway-env", jit=False).decide(inp, command)
+    assert not worst.accepted and worst.violation is not None
+    assert worst.violation.region == "S_p" and worst.violation.step > 1
+    assert SuccessorSafeMonitor(MISSION, traffic=traffic, jit=False).decide(inp, command).accepted
+    assert NumpyReferenceMonitor(MISSION, traffic=traffic).decide(inp, command).accepted
+
+
+# --- S_p between successors (issue 10's stopped car) ---------------------------------
+
+
+@pytest.mark.parametrize("traffic", ["rss", "highway-env", "nominal"])
+@pytest.mark.parametrize("ahead", [8.0, 10.0, 12.0])
+def test_rejects_a_lane_change_into_a_stopped_car_between_two_successors(traffic, ahead):
+    # Ego in lane 1 at 22 m/s, a car standing in lane 0 `ahead` m ahead (bumper to
+    # bumper): the lane change overlaps it about 0.4 s later, long before successor 1.
+    mission = load_mission(SPECS / "adjacent_early.mission")
+    car = mission.vehicle.length
+    stopped = OtherVehicles.from_rows([(100.0 + car + ahead, 0.0, 0.0, 0.0, 0.0, 0)])
+    inp = situation(mission, 100.0, 1, others=stopped, speed=22.0)
+    for judge in (SuccessorSafeMonitor(mission, traffic=traffic, jit=False),
+                  NumpyReferenceMonitor(mission, traffic=traffic)):
+        change = judge.decide(inp, Command(0, 22.0))
+        assert not change.accepted and change.violation is not None
+        assert change.violation.region == "S_p" and change.violation.step == 1
+        if traffic != "highway-env":  # worst-case sets let the car drift into lane 1 too
+            assert judge.decide(inp, Command(1, 22.0)).accepted

@@ -25,6 +25,9 @@ runner = CliRunner()
 
 # The shipped specs name the "mpc" fallback; these runs choose the paper's fallback.
 FALLBACK = ("--fallback", "conservative")
+# Worst-case traffic sets reject most commands in the shipped traffic, so many trace
+# lines carry a fallback (the default responsibility-aware model rejects few).
+WORST_CASE = ("--traffic", "highway-env")
 
 
 def rtaa(*args: str) -> tuple[int, str]:
@@ -38,7 +41,7 @@ def _subprocess_trace(path: Path, *monitor: str) -> bytes:
         [
             sys.executable, "-m", "rtaa.cli", "run", str(SPEC),
             "--faults", "infeasibility_persistent", "--seed", "1", "--steps", "10",
-            "--trace", str(path), "--quiet", *FALLBACK, *monitor,
+            "--trace", str(path), "--quiet", *FALLBACK, *WORST_CASE, *monitor,
         ],
         check=True, capture_output=True, timeout=120,
     )  # fmt: skip
@@ -47,8 +50,9 @@ def _subprocess_trace(path: Path, *monitor: str) -> bytes:
 
 @pytest.fixture(scope="module")
 def traces(tmp_path_factory) -> tuple[bytes, bytes]:
-    """Two processes running the same guarded episode (the successor-safe monitor rejects
-    most commands in the shipped traffic, so many lines carry a fallback and its timing)."""
+    """Two processes running the same guarded episode (with worst-case traffic sets the
+    successor-safe monitor rejects most commands, so many lines carry a fallback and its
+    timing)."""
     directory = tmp_path_factory.mktemp("traces")
     guard = ("--monitor", "rtaa")
     return (_subprocess_trace(directory / "a.jsonl", *guard),
@@ -264,7 +268,7 @@ def _spec_choosing(tmp_path: Path, kind: str) -> Path:
 
 def test_fallback_option_runs_what_the_specs_fallback_block_would(tmp_path):
     base = ("--faults", "checkpoint_persistent", "--seed", "1", "--monitor", "rtaa",
-            "--steps", "12", "-q")
+            "--steps", "12", "-q", *WORST_CASE)
     chosen, given = tmp_path / "chosen.jsonl", tmp_path / "given.jsonl"
     code, out = rtaa("run", str(_spec_choosing(tmp_path, "conservative")), *base,
                      "--trace", str(chosen))

@@ -45,6 +45,42 @@ and a neighbour may cut in, so in dense traffic most commands are rejected at
 H ≥ 2 (bench/monitor_soundness.py measures how many the oracle would have
 admitted). `TRAFFIC_MODELS["nominal"]` is the unsound alternative a
 constant-velocity, lane-keeping prediction makes: every bound 0.
+
+**The responsibility-aware model** (`TRAFFIC_MODELS["rss"]`, the default) is
+Responsibility-Sensitive Safety (Shalev-Shwartz, Shammah, Shashua 2017) applied
+to the successor-safe check. Its assumptions, each checked against highway-env
+1.12's IDM/MOBIL vehicles in tests/test_monitor_reachable.py:
+
+1. *Longitudinal bounds over the committed period.* Until the next decision
+   (τ ≤ Δ, one decision period: `bounded_periods = 1`) every vehicle brakes by
+   at most b = 6 m/s² and accelerates by at most a_max = 3 m/s², as above.
+2. *Lane keeping, or the lane changer is responsible.* A vehicle keeps its
+   lateral position unless it changes lanes (lateral reach 0); a vehicle that
+   moves toward the ego is the one cutting in, responsible for the gap it
+   leaves (RSS's cut-in rule). highway-env's MOBIL only changes lanes when the
+   new follower keeps a safe braking margin, which is that rule.
+3. *Followers in the ego's own lane are responsible for their distance.* A
+   vehicle behind the ego, in the lane the ego occupies at the decision
+   instant, is not bounded (`responsible_only`). Followers in any other lane
+   are: if the ego moves into their lane, it is the one cutting in.
+4. *Proper response.* At every predicted frame the ego keeps RSS's safe
+   longitudinal distance (`rtaa.model.rss`) to every vehicle that can be ahead
+   of it in its lane or target lane (`safe_distance`): braking to a standstill
+   with the world's tracking law (exactly τ_acc·v, `rss.ego_response`) stops it
+   behind a leader that brakes at b from where its set puts it.
+5. *Beyond the committed period* each set moves at the vehicle's observed
+   speed from where it stood at τ = Δ (speeds kept as they were then): a
+   prediction, not a bound. The monitor decides again at τ = Δ, with the
+   vehicles as they then are.
+
+Under 1–4, "accepted" implies: over the period the ego commits to, the ego
+causes no collision and keeps gap, TTC and road margin at every frame against
+every behaviour of traffic within the bounds — collisions and gaps that a
+follower in its lane or a vehicle cutting in causes excepted; and at the end
+of that period braking in lane avoids every collision the ego would be
+responsible for, whatever the traffic then does within the bounds. Successors
+2..H are checked against the prediction of 5. Not covered: crashed vehicles and
+reversing (as above), and vehicles outside the bounds (pass other bounds).
 """
 
 from __future__ import annotations
@@ -55,9 +91,17 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.model.rss import RssParams, ego_response
 from rtaa.model.state import OtherVehicles
 
-__all__ = ["TRAFFIC_MODELS", "ReachableSets", "TrafficBounds", "reachable_sets", "traffic_bounds"]
+__all__ = [
+    "DEFAULT_TRAFFIC",
+    "TRAFFIC_MODELS",
+    "ReachableSets",
+    "TrafficBounds",
+    "reachable_sets",
+    "traffic_bounds",
+]
 
 Array = npt.NDArray[np.float64]
 
@@ -74,12 +118,33 @@ class TrafficBounds:
     """Growth of the lateral reach r(τ), m/s (one 4 m lane per MOBIL decision period)."""
     lateral_offset: float = 1.0
     """r(0⁺): lateral reach of a lane change already under way, m."""
+    bounded_periods: int | None = None
+    """Decision periods over which the bounds hold (None: the whole horizon); beyond
+    them each set moves at the vehicle's observed speed (a prediction)."""
+    responsible_only: bool = False
+    """Leave out the followers in the ego's own lane (they keep their distance)."""
+    safe_distance: bool = False
+    """Also require RSS's safe longitudinal distance to every possible leader."""
 
     def __post_init__(self) -> None:
         for name in ("max_acceleration", "max_braking", "lateral_speed", "lateral_offset"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"traffic bound {name} must be finite and ≥ 0, found {value}")
+        periods = self.bounded_periods
+        if periods is not None and not (isinstance(periods, int) and periods >= 1):
+            raise ValueError(f"bounded_periods must be None or an integer ≥ 1, found {periods!r}")
+        if self.safe_distance and not self.max_braking > 0:
+            raise ValueError("safe_distance needs a max_braking > 0 (RSS's b_max)")
+
+    def ego_response(self, tau_acc: float) -> RssParams | None:
+        """RSS parameters of the ego's proper response behind this traffic (its
+        tracking law's time constant `tau_acc`, s); None without `safe_distance`."""
+        return ego_response(tau_acc, self.max_braking) if self.safe_distance else None
+
+    def bounded_time(self, period: float) -> float:
+        """How long (s) the bounds hold for decision periods of `period` s (inf: always)."""
+        return math.inf if self.bounded_periods is None else self.bounded_periods * period
 
     def lateral_reach(self, tau: npt.ArrayLike) -> Array:
         """r(τ): how far a vehicle can move sideways in τ s, m."""
@@ -87,17 +152,25 @@ class TrafficBounds:
 
 
 TRAFFIC_MODELS: dict[str, TrafficBounds] = {
+    "rss": TrafficBounds(
+        lateral_speed=0.0, lateral_offset=0.0, bounded_periods=1, responsible_only=True,
+        safe_distance=True,
+    ),
     "highway-env": TrafficBounds(),
     "nominal": TrafficBounds(0.0, 0.0, 0.0, 0.0),
 }
-"""Named traffic models: ``"highway-env"`` (sound for its IDM/MOBIL traffic, the
-default) and ``"nominal"`` (constant velocity in the lane: not sound)."""
+"""Named traffic models: ``"rss"`` (responsibility-aware, the default),
+``"highway-env"`` (every vehicle's worst case over the whole horizon: sound for
+its IDM/MOBIL traffic) and ``"nominal"`` (constant velocity in the lane: not sound)."""
+
+DEFAULT_TRAFFIC = "rss"
+"""The traffic model a monitor uses when none is named."""
 
 
 def traffic_bounds(model: TrafficBounds | str | None) -> TrafficBounds:
     """`model` itself, the named one of `TRAFFIC_MODELS`, or the default for None."""
     if model is None:
-        return TRAFFIC_MODELS["highway-env"]
+        return TRAFFIC_MODELS[DEFAULT_TRAFFIC]
     if isinstance(model, TrafficBounds):
         return model
     try:
@@ -120,6 +193,9 @@ class ReachableSets:
     speed_low: Array
     speed_high: Array
     """Longitudinal speed, m/s."""
+    exempt: npt.NDArray[np.bool_] | None = None
+    """Per vehicle (shape (1, M), bool): a follower the ego is not responsible for —
+    left out wherever its set lies surely behind the ego. None: none is."""
 
     @classmethod
     def exact(cls, others: OtherVehicles) -> ReachableSets:
@@ -129,10 +205,14 @@ class ReachableSets:
 
     def at(self, k: int) -> ReachableSets:
         """The sets at instant index `k` alone (K = 1)."""
-        part = slice(k, k + 1)
+        return self.during(k, k + 1)
+
+    def during(self, start: int, stop: int) -> ReachableSets:
+        """The sets at instant indices start .. stop − 1."""
+        part = slice(start, stop)
         return ReachableSets(
             self.x_low[part], self.x_high[part], self.y_low[part], self.y_high[part],
-            self.speed_low[part], self.speed_high[part],
+            self.speed_low[part], self.speed_high[part], self.exempt,
         )
 
     def __len__(self) -> int:
@@ -163,24 +243,33 @@ def reachable_sets(
     times: npt.ArrayLike,
     speed_limit: float,
     bounds: TrafficBounds | None = None,
+    period: float = math.inf,
+    exempt: npt.ArrayLike | None = None,
 ) -> ReachableSets:
     """Reachable sets of `others` at each of `times` (s from now, ≥ 0), shape (K, M).
 
     Speeds below 0 are taken as 0 (vehicles do not reverse); `speed_limit`
-    (m/s) is the road's, which bounds IDM's target speed.
+    (m/s) is the road's, which bounds IDM's target speed. With `bounds.bounded_periods`
+    the bounds hold for that many decision periods of `period` s; later each set
+    moves at the vehicle's observed speed. `exempt` marks the followers the ego is
+    not responsible for (`ReachableSets.exempt`).
     """
     b = bounds or TrafficBounds()
     tau = np.asarray(times, dtype=float).reshape(-1, 1)
+    bounded = np.minimum(tau, b.bounded_time(period))
+    beyond = tau - bounded
     x = np.asarray(others.x, dtype=float)[None, :]
     y = np.asarray(others.y, dtype=float)[None, :]
     v = np.maximum(np.asarray(others.vx, dtype=float), 0.0)[None, :]
     cap = np.maximum(v, speed_limit)
-    reach = b.lateral_reach(tau)
+    reach = b.lateral_reach(bounded)
+    mask = None if exempt is None else np.asarray(exempt, dtype=bool).reshape(1, -1)
     return ReachableSets(
-        x_low=x + _braking_distance(v, tau, b.max_braking),
-        x_high=x + _accelerating_distance(v, cap, tau, b.max_acceleration),
+        x_low=x + _braking_distance(v, bounded, b.max_braking) + v * beyond,
+        x_high=x + _accelerating_distance(v, cap, bounded, b.max_acceleration) + v * beyond,
         y_low=y - reach,
         y_high=y + reach,
-        speed_low=np.maximum(v - b.max_braking * tau, 0.0),
-        speed_high=np.minimum(v + b.max_acceleration * tau, cap),
+        speed_low=np.maximum(v - b.max_braking * bounded, 0.0),
+        speed_high=np.minimum(v + b.max_acceleration * bounded, cap),
+        exempt=mask,
     )

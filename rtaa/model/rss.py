@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RssParams", "ego_response", "safe_longitudinal_distance", "stopping_distance"]
+__all__ = ["RssParams", "ego_response", "rss_distance", "safe_longitudinal_distance"]
 
 
 @dataclass(frozen=True)
@@ -66,20 +66,23 @@ def ego_response(tau_acc: float, front_braking: float) -> RssParams:
     return RssParams(tau_acc, 0.0, math.inf, front_braking)
 
 
-def stopping_distance(v_rear: Any, params: RssParams, backend: ModuleType = np) -> Any:
-    """The rear vehicle's distance to a standstill under RSS's response, m:
-    v·ρ + ½·a·ρ² + (v + ρ·a)² / (2·b_min), on `backend` (numpy or casadi)."""
-    rho, a = params.response_time, params.max_acceleration
-    speed = v_rear + rho * a
-    braking = 0.0 if math.isinf(params.min_braking) else speed**2 / (2 * params.min_braking)
-    return v_rear * rho + 0.5 * a * rho**2 + braking
+def rss_distance(
+    v_rear: Any, v_front: Any, response_time: Any, max_acceleration: Any, min_braking: Any,
+    max_braking: Any, backend: ModuleType = np,
+) -> Any:
+    """d_min of RSS Definition 1 (m, ≥ 0) on `backend` (numpy arrays, which broadcast,
+    or casadi expressions); the parameters may be numbers or expressions too (a
+    `min_braking` of inf drops the rear's braking term)."""
+    speed = v_rear + response_time * max_acceleration
+    rear = (v_rear * response_time + 0.5 * max_acceleration * response_time**2
+            + speed**2 / (2 * min_braking))
+    return backend.fmax(rear - v_front**2 / (2 * max_braking), 0.0)
 
 
 def safe_longitudinal_distance(
     v_rear: Any, v_front: Any, params: RssParams, backend: ModuleType = np
 ) -> Any:
-    """d_min of RSS Definition 1 (m, ≥ 0) for rear and front speeds (m/s, ≥ 0), on
-    `backend`: numpy (arrays broadcast) or casadi (SX/MX expressions)."""
-    front = v_front**2 / (2 * params.max_braking)
-    raw = stopping_distance(v_rear, params, backend) - front
-    return backend.fmax(raw, 0.0)
+    """d_min of RSS Definition 1 (m, ≥ 0) for rear and front speeds (m/s, ≥ 0)."""
+    p = params
+    return rss_distance(v_rear, v_front, p.response_time, p.max_acceleration, p.min_braking,
+                        p.max_braking, backend)

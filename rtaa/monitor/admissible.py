@@ -6,7 +6,8 @@ path (`rtaa.monitor.kernel`) computes the same quantities in compiled CasADi,
 and the tests hold the two to each other.
 
 **S_p** (`platform_violation`): gap ≥ d, TTC ≥ τ, road margin ≥ m, as
-docs/language.md defines them. The other vehicles are given either exactly
+docs/language.md defines them, and never a gap of 0 (a collision: `gap_limit`).
+The other vehicles are given either exactly
 (`OtherVehicles`: a real state) or as reachable sets (`ReachableSets`: a
 predicted one). For sets, each quantity is its worst case over every position
 the others could occupy:
@@ -21,7 +22,16 @@ the others could occupy:
   (max(x_low, x_ego) − x_ego − length) / (v_ego − v_low) when closing. The worst
   over all such j is the worst TTC; with point boxes it is the definition's TTC
   (on an exact tie between two nearest vehicles it takes the smaller of theirs);
-- road margin depends on the ego alone.
+- road margin depends on the ego alone;
+- safe distance (responsibility-aware traffic, `TrafficBounds.safe_distance`):
+  the least headway − d_min over every vehicle that can be ahead in the ego's
+  lane band or target band, d_min RSS's safe longitudinal distance
+  (`rtaa.model.rss`) between the ego's speed and the vehicle's lowest speed; a
+  predicate of the traffic model, not of the spec (its limit is 0).
+
+Followers the traffic model exempts (`ReachableSets.exempt`: behind the ego in
+its own lane, responsible for their own distance) are left out of the gap where
+their set lies surely behind the ego.
 
 **S_m** (`mission_violation`): no component of the mission automaton is in a
 rejecting location at z, and the feasibility lower bound
@@ -38,7 +48,8 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.platform import lane_index, road_margin
-from rtaa.model.reachable import ReachableSets
+from rtaa.model.reachable import ReachableSets, TrafficBounds, reachable_sets
+from rtaa.model.rss import RssParams, safe_longitudinal_distance
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import Violation
 from rtaa.spec.automaton import MissionAutomaton, MissionState
@@ -48,20 +59,37 @@ from rtaa.spec.mission import Mission
 from rtaa.spec.predicates import GOAL_REACHED, VISITED, at_checkpoint, at_goal, in_restricted
 
 __all__ = [
+    "APART",
     "PLATFORM_PREDICATES",
+    "SAFE_DISTANCE",
     "MissionAdmissibility",
     "PlatformValues",
     "current_sample",
+    "gap_limit",
     "mission_violation",
     "platform_values",
     "platform_violation",
+    "predicted_sets",
     "region_atoms",
 ]
 
 Array = npt.NDArray[np.float64]
 
 PLATFORM_PREDICATES = ("gap", "ttc", "road_margin")
-"""The S_p predicates, in the order a violation at one instant is reported."""
+"""The S_p predicates of the spec, in the order a violation at one instant is reported."""
+
+APART = math.ulp(0.0)
+"""The least gap S_p accepts whatever the spec's limit, m: a gap of 0 is a touch or an
+overlap, a collision even under ``gap >= 0 m``."""
+
+
+def gap_limit(mission: Mission) -> float:
+    """The gap S_p requires, m: the spec's, but never below `APART`."""
+    return max(mission.platform.gap, APART)
+
+
+SAFE_DISTANCE = "safe_distance"
+"""The traffic model's own predicate (RSS's safe distance to a leader), checked last."""
 
 
 # --- S_p ------------------------------------------------------------------------
@@ -77,13 +105,23 @@ class PlatformValues:
     """s; inf when no vehicle ahead can be closed on."""
     road_margin: Array
     """m; negative when off road."""
+    safe_distance: Array | None = None
+    """headway − RSS d_min to the worst leader, m (inf: none); None when not checked."""
 
     def margins(self, mission: Mission) -> Array:
-        """value − limit per predicate (rows in `PLATFORM_PREDICATES` order), shape (3, K)."""
+        """value − limit per predicate (rows in `PLATFORM_PREDICATES` order, then the
+        safe distance when checked), shape (3, K) or (4, K)."""
         limits = mission.platform
-        return np.stack([
-            self.gap - limits.gap, self.ttc - limits.ttc, self.road_margin - limits.road_margin,
-        ])
+        rows = [self.gap - gap_limit(mission), self.ttc - limits.ttc,
+                self.road_margin - limits.road_margin]
+        if self.safe_distance is not None:
+            rows.append(self.safe_distance)
+        return np.stack(rows)
+
+    @staticmethod
+    def predicates(rows: int) -> tuple[str, ...]:
+        """The names of the first `rows` rows of `margins`."""
+        return (*PLATFORM_PREDICATES, SAFE_DISTANCE)[:rows]
 
 
 def _interval_distance(point: Array, low: Array, high: Array) -> Array:
@@ -91,17 +129,37 @@ def _interval_distance(point: Array, low: Array, high: Array) -> Array:
     return np.maximum(np.maximum(low - point, point - high), 0.0)
 
 
-def _worst_ttc(
-    ex: Array, ev: Array, lane: Array, target: Array, sets: ReachableSets, mission: Mission
-) -> Array:
+def _band_membership(
+    lane: Array, target: Array, sets: ReachableSets, mission: Mission
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """(can count, surely counts): whether each box can meet / lies inside the band
+    of the ego's lane or of its target lane."""
     car, w = mission.vehicle, mission.road.lane_width
     reach = w / 2 + car.width / 2
-    bands = (lane * w, target * w)
     counts = np.zeros(sets.y_low.shape, dtype=bool)
     inside = np.zeros(sets.y_low.shape, dtype=bool)
-    for centre in bands:
+    for centre in (lane * w, target * w):
         counts |= _interval_distance(centre, sets.y_low, sets.y_high) < reach
         inside |= (sets.y_low > centre - reach) & (sets.y_high < centre + reach)
+    return counts, inside
+
+
+def _worst_safe_distance(
+    ex: Array, ev: Array, counts: npt.NDArray[np.bool_], sets: ReachableSets, mission: Mission,
+    rss: RssParams,
+) -> Array:
+    """min over the vehicles that can be ahead in a band of headway − d_min (inf: none)."""
+    headway = sets.x_low - ex - mission.vehicle.length
+    d_min = safe_longitudinal_distance(ev, sets.speed_low, rss)
+    values = np.where(counts & (sets.x_high > ex), headway - d_min, np.inf)
+    return np.min(values, axis=-1, initial=np.inf)
+
+
+def _worst_ttc(
+    ex: Array, ev: Array, counts: npt.NDArray[np.bool_], inside: npt.NDArray[np.bool_],
+    sets: ReachableSets, mission: Mission,
+) -> Array:
+    car = mission.vehicle
     # Vehicles that count and are ahead whatever they do bound how near the others can be.
     sure = inside & (sets.x_low > ex)
     sure_x = np.where(sure, sets.x_high, np.inf)
@@ -127,11 +185,13 @@ def platform_values(
     speed: npt.ArrayLike,
     target_lane: npt.ArrayLike,
     sets: ReachableSets,
+    rss: RssParams | None = None,
 ) -> PlatformValues:
     """Worst-case S_p quantities of the ego at (x, y, speed)[k] against `sets` at instant k.
 
     `target_lane` is the lane of the command held (a scalar or one per instant);
-    the ego's lane is the one whose centre is nearest to y.
+    the ego's lane is the one whose centre is nearest to y. With `rss` (the ego's
+    response, `rtaa.model.rss.ego_response`) the safe distance is computed too.
     """
     road, car = mission.road, mission.vehicle
     ey = np.atleast_1d(np.asarray(y, dtype=float))
@@ -141,10 +201,31 @@ def platform_values(
         lane = lane_index(ey, road.lane_width, road.lanes).astype(float)[:, None]
     target = np.broadcast_to(np.asarray(target_lane, dtype=float), ey.shape)[:, None]
     dx = np.maximum(_interval_distance(ex, sets.x_low, sets.x_high) - car.length, 0.0)
+    if sets.exempt is not None:
+        dx = np.where(sets.exempt & (sets.x_high <= ex), np.inf, dx)
     dy = np.maximum(_interval_distance(ey[:, None], sets.y_low, sets.y_high) - car.width, 0.0)
     gap = np.min(np.hypot(dx, dy), axis=-1, initial=np.inf)
-    ttc = _worst_ttc(ex, ev, lane, target, sets, mission)
-    return PlatformValues(gap, ttc, road_margin(ey, car.width, road.lane_width, road.lanes))
+    counts, inside = _band_membership(lane, target, sets, mission)
+    ttc = _worst_ttc(ex, ev, counts, inside, sets, mission)
+    margin = road_margin(ey, car.width, road.lane_width, road.lanes)
+    safe = None if rss is None else _worst_safe_distance(ex, ev, counts, sets, mission, rss)
+    return PlatformValues(gap, ttc, margin, safe)
+
+
+def predicted_sets(
+    mission: Mission, inp: MonitorInput, times: npt.ArrayLike, bounds: TrafficBounds,
+    period: float,
+) -> ReachableSets:
+    """The sets of `inp`'s other vehicles at `times` (s after the decision) under
+    `bounds`, bounded for the decision periods of `period` s the model commits to,
+    with the followers in the ego's lane exempt when the model exempts them."""
+    road = mission.road
+    exempt = None
+    if bounds.responsible_only:
+        own = lane_index(inp.y, road.lane_width, road.lanes)
+        others = np.asarray(inp.others.y, dtype=float)
+        exempt = lane_index(others, road.lane_width, road.lanes) == own
+    return reachable_sets(inp.others, times, road.speed_limit, bounds, period, exempt)
 
 
 def platform_violation(

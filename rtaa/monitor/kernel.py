@@ -10,12 +10,14 @@ horizon (a command held over the horizon is that command repeated; a fallback's
    one lane from the lane the *period* starts in, as `VehicleModel.step` and
    the world's `executable_lane` take it), so the decision-instant successors
    x̂_{t+k} are its frames kF − 1;
-2. S_p at each successor against the other vehicles' reachable sets, for all
-   vehicles and all k at once: the worst-case gap, TTC and road margin, and
-   the first k with a violated predicate (the same definitions as
-   `rtaa.monitor.admissible` / `rtaa.model.reachable`, which the tests hold
-   this to); TTC also counts the band of the lane driven toward at the
-   period's last frame;
+2. S_p at every predicted frame against the other vehicles' reachable sets,
+   for all vehicles and all frames at once: the worst-case gap, TTC, road
+   margin and (responsibility-aware traffic) RSS safe distance, and the first
+   frame with a violated predicate, reported at its period's k (the same
+   definitions as `rtaa.monitor.admissible` / `rtaa.model.reachable`, which
+   the tests hold this to). Checking only the successors would miss a
+   collision between two of them; TTC also counts the band of the lane each
+   frame drives toward;
 3. for each region atom of the mission (``at`` checkpoint / goal, ``in``
    restricted region), the first frame strictly between two successors at
    which the ego enters it. Stepping the automaton at decision instants alone
@@ -43,9 +45,10 @@ from rtaa.model.command import LANE_STEP
 from rtaa.model.compiled import compiled, model_config, shared_model
 from rtaa.model.predictor import bind_buffers
 from rtaa.model.reachable import TrafficBounds
+from rtaa.model.rss import rss_distance
 from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
-from rtaa.monitor.admissible import region_atoms
+from rtaa.monitor.admissible import gap_limit, region_atoms
 from rtaa.spec.formula import AtRegion
 from rtaa.spec.mission import Mission
 
@@ -69,10 +72,12 @@ STEP_GAP, STEP_TTC, STEP_ROAD_MARGIN, STEP_LANE, STEP_EVENT = range(5)
 _PARKED = 1e9
 """x of an empty vehicle slot, m: far enough ahead to never matter."""
 
-# Parameter vector: scalars, then 6 numbers per region slot.
+# Parameter vector: scalars, then 6 numbers per region slot. _BOUNDED: how long the
+# traffic bounds hold (s, inf: always); _EXEMPTS, _SAFE: 1 when followers in the ego's
+# lane are exempt / the RSS safe distance is checked; _RHO: the ego's RSS response time.
 (_LENGTH, _WIDTH, _LANE_WIDTH, _LANES, _GAP, _TTC, _MARGIN, _LIMIT,
- _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET) = range(12)
-_SCALARS = 12
+ _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET, _BOUNDED, _EXEMPTS, _SAFE, _RHO) = range(16)
+_SCALARS = 16
 _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
 _AT, _OVERLAPS = 0.0, 1.0
 
@@ -96,14 +101,16 @@ def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
 
 
 # Columns of the per-vehicle table `_traffic` makes once per evaluation.
-_X, _Y, _V, _CAP, _T_STOP, _T_CAP = range(6)
+_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT = range(7)
 
 
 def _traffic(slots: int) -> ca.Function:
-    """What the reachable sets need of each vehicle and no successor changes:
-    (others[slots×5], params) → table[slots×6] = x, y, v, v_cap, time to a standstill
-    under full braking, time to v_cap under full acceleration."""
+    """What the reachable sets need of each vehicle and no frame changes:
+    (others[slots×5], ego[5], params) → table[slots×7] = x, y, v, v_cap, time to a
+    standstill under full braking, time to v_cap under full acceleration, exempt
+    (1: a follower in the ego's lane at the decision instant, when the model exempts them)."""
     others = ca.SX.sym("others", slots, 5)
+    ego = ca.SX.sym("ego", 5)
     params = ca.SX.sym("params", _SCALARS)
     # As rtaa.model.reachable: speeds below 0 are 0, and a bound of 0 (constant
     # velocity) divides by a tiny one.
@@ -111,8 +118,11 @@ def _traffic(slots: int) -> ca.Function:
     cap = ca.fmax(v, params[_LIMIT])
     stop = v / ca.fmax(params[_BRAKE], 1e-12)
     capped = (cap - v) / ca.fmax(params[_ACCEL], 1e-12)
-    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped)
-    return ca.Function("traffic", [others, params], [ca.cse(table)])
+    lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
+    own = lane_of(ego[1], lane_w, lanes)
+    exempt = ca.logic_and(params[_EXEMPTS] > 0, lane_of(others[:, 1], lane_w, lanes) == own)
+    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped, exempt)
+    return ca.Function("traffic", [others, ego, params], [ca.cse(table)])
 
 
 def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
@@ -127,38 +137,42 @@ def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
 
 
 def _platform_step(slots: int) -> ca.Function:
-    """S_p at one successor: (successor[5], tau, target lane, traffic[slots×6], params)
-    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin)].
+    """S_p at one frame: (state[5], tau, target lane, traffic[slots×7], params)
+    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin,
+    4 safe distance), its value].
 
     The quantities of rtaa.model.reachable and rtaa.monitor.admissible, in fewer
     operations (an SX ``if_else`` evaluates both branches and four more): full
-    braking / acceleration lasts min(tau, time to a standstill / to v_cap), a band
-    test compares a vehicle's distance to the nearer band centre, and "not on a
-    collision course" is a positive time over +0. The same values in exact
-    arithmetic for a length, width and lateral reach ≥ 0; the ulps may differ.
+    braking / acceleration lasts min(tau, bounded time, time to a standstill / to
+    v_cap), a band test compares a vehicle's distance to the nearer band centre,
+    and "not on a collision course" is a positive time over +0. The same values in
+    exact arithmetic for a length, width and lateral reach ≥ 0; the ulps may differ.
     """
     successor = ca.SX.sym("successor", 5)
     tau = ca.SX.sym("tau")
     target = ca.SX.sym("target")
-    traffic = ca.SX.sym("traffic", slots, 6)
+    traffic = ca.SX.sym("traffic", slots, 7)
     params = ca.SX.sym("params", _SCALARS)
     p = [params[i] for i in range(_SCALARS)]
     length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
     ox, oy, v, cap = traffic[:, _X], traffic[:, _Y], traffic[:, _V], traffic[:, _CAP]
     ex, ey, ev = successor[0], successor[1], successor[3]
 
-    # The reachable sets: x ∈ [x_low, x_high], y ∈ oy ± reach, speed ≥ speed_low.
-    braking = ca.fmin(tau, traffic[:, _T_STOP])
-    x_low = ox + (v * braking - 0.5 * p[_BRAKE] * braking**2)
-    accelerating = ca.fmin(tau, traffic[:, _T_CAP])
+    # The reachable sets: bounded for tb = min(tau, bounded time), then moving at v.
+    tb = ca.fmin(tau, p[_BOUNDED])
+    drift = v * (tau - tb)
+    braking = ca.fmin(tb, traffic[:, _T_STOP])
+    x_low = ox + (v * braking - 0.5 * p[_BRAKE] * braking**2) + drift
+    accelerating = ca.fmin(tb, traffic[:, _T_CAP])
     x_high = ox + (v * accelerating + 0.5 * p[_ACCEL] * accelerating**2
-                   + cap * (tau - accelerating))
-    reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tau
-    speed_low = ca.fmax(v - p[_BRAKE] * tau, 0)
+                   + cap * (tb - accelerating)) + drift
+    reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tb
+    speed_low = ca.fmax(v - p[_BRAKE] * tb, 0)
 
     # The worst cases. ahead > 0: surely ahead of the ego; behind ≥ 0: surely not ahead.
     ahead, behind = x_low - ex, ex - x_high
-    dx = ca.fmax(ca.fmax(ahead, behind) - length, 0)
+    exempt = ca.logic_and(traffic[:, _EXEMPT], behind >= 0)
+    dx = ca.fmax(ca.fmax(ahead, behind) - length, 0) + ca.if_else(exempt, math.inf, 0)
     dy = ca.fmax(ca.fabs(oy - ey) - (reach + width), 0)
     gap = ca.sqrt(ca.mmin(dx**2 + dy**2))
     lane = lane_of(ey, lane_w, lanes)
@@ -172,7 +186,8 @@ def _platform_step(slots: int) -> ca.Function:
     sure_x = x_high + ca.if_else(unsure, math.inf, 0)
     nearest_other = ca.vertcat(*_others_minimum(ca.vertsplit(sure_x)))
     closing = ev - speed_low
-    can = ca.logic_and(ca.logic_and(counts, behind < 0), ca.fmax(x_low, ex) <= nearest_other)
+    leader = ca.logic_and(counts, behind < 0)
+    can = ca.logic_and(leader, ca.fmax(x_low, ex) <= nearest_other)
     course = ca.logic_and(can, closing > 0)
     # (max(x_low, ex) − ex − length)⁺ = (ahead − length)⁺ over the closing speed on a
     # collision course; otherwise 1 / +0 = inf.
@@ -180,16 +195,35 @@ def _platform_step(slots: int) -> ca.Function:
     ttc = ca.mmin(times)
     edge = lane_w / 2 - width / 2
     margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
+    # RSS's safe distance to every vehicle that can lead (rtaa.model.rss, the ego's
+    # response: no acceleration during rho, then its tracking law's stop).
+    d_min = rss_distance(ev, speed_low, p[_RHO], 0.0, math.inf, p[_BRAKE], ca)
+    spare = ca.if_else(leader, ahead - length - d_min, math.inf)
+    safe = ca.if_else(p[_SAFE] > 0, ca.mmin(spare), math.inf)
     # "not (value >= limit)", so that a NaN counts as violated.
-    code = ca.if_else(
-        ca.logic_not(gap >= p[_GAP]), 1,
-        ca.if_else(ca.logic_not(ttc >= p[_TTC]), 2,
-                   ca.if_else(ca.logic_not(margin >= p[_MARGIN]), 3, 0)),
-    )
+    bad = [ca.logic_not(gap >= p[_GAP]), ca.logic_not(ttc >= p[_TTC]),
+           ca.logic_not(margin >= p[_MARGIN]), ca.logic_not(safe >= 0)]
+    code = ca.if_else(bad[0], 1, ca.if_else(bad[1], 2, ca.if_else(bad[2], 3,
+                      ca.if_else(bad[3], 4, 0))))
+    value = ca.if_else(bad[0], gap, ca.if_else(bad[1], ttc, ca.if_else(bad[2], margin, safe)))
     return ca.Function(
         "platform_step", [successor, tau, target, traffic, params],
-        [ca.cse(ca.vertcat(gap, ttc, margin, lane, code))],
+        [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))],
     )
+
+
+def _first_violation(n_frames: int, frames_per_step: int) -> ca.Function:
+    """(codes[1×n], values[1×n]) → [k of the first violated frame (0: none), its
+    predicate, its value]."""
+    codes = ca.SX.sym("codes", 1, n_frames)
+    values = ca.SX.sym("values", 1, n_frames)
+    k, code, value = ca.SX(0), ca.SX(0), ca.SX(0)
+    for j in range(n_frames - 1, -1, -1):
+        hit = codes[j] > 0
+        k = ca.if_else(hit, j // frames_per_step + 1, k)
+        code = ca.if_else(hit, codes[j], code)
+        value = ca.if_else(hit, values[j], value)
+    return ca.Function("first_violation", [codes, values], [ca.cse(ca.vertcat(k, code, value))])
 
 
 def _entries(frames_per_step: int, regions: int) -> ca.Function:
@@ -224,7 +258,7 @@ def _entries(frames_per_step: int, regions: int) -> ca.Function:
 
 def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Function:
     """The kernel Function: (ego[5], commands[2×HF], others[slots×5], params) →
-    (frames[5×HF], steps[5×H], events[regions×H], summary[3])."""
+    (frames[5×HF], steps[5×H], events[regions×H], summary[4])."""
     cfg = model.config
     frames_per_step, dt = cfg.frames_per_step, cfg.frame_dt
     n_frames = horizon * frames_per_step
@@ -238,28 +272,24 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     # each frame drives toward the lane the world executes: its command's lane, at
     # most one lane from the lane the period starts in.
     period = model.frame.mapaccum("period", frames_per_step)
-    state, blocks, held_lanes = ego, [], []
+    state, blocks, frame_lanes = ego, [], []
     for k in range(horizon):
         columns = commands[:, k * frames_per_step : (k + 1) * frames_per_step]
         lanes = _executable_lane(state[1], columns[0, :], cfg)
         block = period(state, ca.vertcat(lanes, columns[1, :]))[0]
         blocks.append(block)
-        held_lanes.append(lanes[frames_per_step - 1])
+        frame_lanes.append(lanes)
         state = block[:, frames_per_step - 1]
     frames = ca.horzcat(*blocks)
     instants = frames[:, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
 
-    # 2. S_p at every successor (TTC also counts the band of the lane driven to);
-    # the vehicles' table and params are shared by the H calls.
-    traffic = _traffic(slots)(others, scalars)
-    platform = _platform_step(slots).map("platform", "serial", horizon, [3, 4], [])
-    tau = ca.DM(dt * frames_per_step * np.arange(1, horizon + 1)).T
-    values = platform(instants, tau, ca.horzcat(*held_lanes), traffic, scalars)
-    code = values[4, :]
-    first_k, first_code = ca.MX(0), ca.MX(0)
-    for k in range(horizon, 0, -1):
-        first_k = ca.if_else(code[k - 1] > 0, k, first_k)
-        first_code = ca.if_else(code[k - 1] > 0, code[k - 1], first_code)
+    # 2. S_p at every frame (TTC also counts the band of the lane each frame drives
+    # to); the vehicles' table and params are shared by the H·F calls.
+    traffic = _traffic(slots)(others, ego, scalars)
+    platform = _platform_step(slots).map("platform", "serial", n_frames, [3, 4], [])
+    tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
+    values = platform(frames, tau, ca.horzcat(*frame_lanes), traffic, scalars)
+    first = _first_violation(n_frames, frames_per_step)(values[4, :], values[5, :])
 
     # 3. Entries into region atoms strictly between two successors; the map hands
     # period k its F columns of `frames`.
@@ -270,8 +300,9 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     # 4. NaN/inf anywhere in ego, command or others makes the sum non-finite (CasADi
     # would simplify 0·sum to 0, so the caller tests the sum itself).
     checksum = ca.sum1(ego) + ca.sum2(ca.sum1(commands)) + ca.sum1(ca.sum2(others))
-    steps = ca.vertcat(values[:4, :], earliest)
-    summary = ca.vertcat(first_k, first_code, checksum)
+    at_successors = values[:4, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
+    steps = ca.vertcat(at_successors, earliest)
+    summary = ca.vertcat(first[0], first[1], checksum, first[2])
     name = f"admissibility_{horizon}_{slots}_{regions}"
     return ca.Function(
         name, [ego, commands, others, params], [frames, steps, events, summary],
@@ -336,9 +367,10 @@ class AdmissibilityKernel:
         self.events = np.zeros((horizon, regions))
         """Per successor and region atom: the frame (0..F−2 within the period) at which
         the ego enters the atom, or ≥ F − 1 when it does not."""
-        self.summary = np.zeros(3)
-        """First k with an S_p violation (0: none), its predicate (1 gap, 2 ttc,
-        3 road margin), and the checksum (not finite iff an input is not finite)."""
+        self.summary = np.zeros(4)
+        """The k of the first frame with an S_p violation (0: none), its predicate
+        (1 gap, 2 ttc, 3 road margin, 4 safe distance), the checksum (not finite iff an
+        input is not finite) and the violated quantity at that frame."""
         self._buffer, self._evaluate = bind_buffers(
             self.function,
             (self._ego, self._commands, self._others, self._params),
@@ -351,10 +383,15 @@ class AdmissibilityKernel:
         scalars = [0.0] * _SCALARS
         scalars[_LENGTH], scalars[_WIDTH] = car.length, car.width
         scalars[_LANE_WIDTH], scalars[_LANES] = road.lane_width, float(road.lanes)
-        scalars[_GAP], scalars[_TTC], scalars[_MARGIN] = limits.gap, limits.ttc, limits.road_margin
+        scalars[_GAP], scalars[_TTC] = gap_limit(m), limits.ttc
+        scalars[_MARGIN] = limits.road_margin
         scalars[_LIMIT] = road.speed_limit
         scalars[_ACCEL], scalars[_BRAKE] = bounds.max_acceleration, bounds.max_braking
         scalars[_LAT_SPEED], scalars[_LAT_OFFSET] = bounds.lateral_speed, bounds.lateral_offset
+        scalars[_BOUNDED] = bounds.bounded_time(self.config.step_duration)
+        scalars[_EXEMPTS] = float(bounds.responsible_only)
+        scalars[_SAFE] = float(bounds.safe_distance)
+        scalars[_RHO] = self.config.gains.tau_acc
         table = []
         for atom in self.atoms:
             if isinstance(atom, AtRegion):

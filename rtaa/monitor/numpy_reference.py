@@ -23,13 +23,14 @@ import numpy.typing as npt
 from rtaa.model.command import Command, CommandPlan, executable_lane
 from rtaa.model.compiled import model_config
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import TrafficBounds, reachable_sets, traffic_bounds
+from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.reference import reference_frame
 from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.monitor.admissible import (
-    PLATFORM_PREDICATES,
     MissionAdmissibility,
+    PlatformValues,
     platform_values,
+    predicted_sets,
     region_atoms,
 )
 from rtaa.monitor.base import Decision, Violation
@@ -65,8 +66,8 @@ class NumpyReferenceMonitor:
         self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None = None
     ) -> tuple[Array, list[int]]:
         """Every frame of holding u_nom (or of executing `plan`) for H periods, (H·F, 5),
-        and the lane each period's last frame drives toward (each frame's lane at most
-        one lane from the lane its period starts in, as the world executes it)."""
+        and the lane each frame drives toward (at most one lane from the lane its
+        period starts in, as the world executes it)."""
         config, road = self.config, self.mission.road
         f = config.frames_per_step
         state = np.array([[inp.x, inp.y, inp.heading, inp.speed, inp.fuel]])
@@ -81,7 +82,7 @@ class NumpyReferenceMonitor:
                 speed = min(max(speed, 0.0), config.bicycle.max_speed)
                 state, _controls = reference_frame(state, np.array([[lane, speed]]), config)
                 out.append(state[0])
-            lanes.append(lane)
+                lanes.append(lane)
         return np.array(out), lanes
 
     def judge(
@@ -99,21 +100,22 @@ class NumpyReferenceMonitor:
         f, road = self.config.frames_per_step, self.mission.road
         frames, held = self.frames(inp, u_nom, plan)
         successors = frames[f - 1 :: f]
-        times = self.config.step_duration * np.arange(1, self.horizon + 1)
-        sets = reachable_sets(inp.others, times, road.speed_limit, self.traffic)
-        x, y, speed = successors[:, 0], successors[:, 1], successors[:, 3]
-        values = platform_values(self.mission, x, y, speed, np.array(held, dtype=float), sets)
+        values = self._platform(inp, frames, held)
         margins = values.margins(self.mission)
-        lanes = lane_index(y, road.lane_width, road.lanes)
+        names = values.predicates(margins.shape[0])
+        # S_p at every frame: the first violated frame, reported at its period's k.
+        violated = ~(margins >= 0)
+        frame = int(np.argmax(violated.any(axis=0))) if violated.any() else len(frames)
+        platform_k = frame // f + 1 if self.checks_platform and frame < len(frames) else 0
+        lanes = lane_index(successors[:, 1], road.lane_width, road.lanes)
         previous = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])
         for k in range(1, self.horizon + 1):
-            if self.checks_platform:
-                for row, name in enumerate(PLATFORM_PREDICATES):
-                    if not margins[row, k - 1] >= 0:
-                        return Violation(name, "S_p", k, float(margins[row, k - 1])), successors
+            if k == platform_k:
+                row = int(np.argmax(violated[:, frame]))
+                return Violation(names[row], "S_p", k, float(margins[row, frame])), successors
             if state is None:
                 continue
-            gap, ttc = float(values.gap[k - 1]), float(values.ttc[k - 1])
+            gap, ttc = float(values.gap[k * f - 1]), float(values.ttc[k * f - 1])
             period = frames[(k - 1) * f : k * f]
             for entry in self._entries(inp, k, previous, period, gap, ttc):
                 state = self.admissibility.automaton.step(state, entry)
@@ -126,6 +128,15 @@ class NumpyReferenceMonitor:
                 return violation, successors
             previous = period[-1]
         return None, successors
+
+    def _platform(self, inp: MonitorInput, frames: Array, lanes: list[int]) -> PlatformValues:
+        """S_p quantities at every frame against the traffic model's sets."""
+        config, bounds = self.config, self.traffic
+        times = config.frame_dt * np.arange(1, len(frames) + 1)
+        sets = predicted_sets(self.mission, inp, times, bounds, config.step_duration)
+        rss = bounds.ego_response(config.gains.tau_acc)
+        x, y, speed = frames[:, 0], frames[:, 1], frames[:, 3]
+        return platform_values(self.mission, x, y, speed, np.array(lanes, dtype=float), sets, rss)
 
     def _entries(
         self, inp: MonitorInput, k: int, previous: Array, period: Array, gap: float, ttc: float

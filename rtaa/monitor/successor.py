@@ -47,7 +47,12 @@ from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.state import MonitorInput, input_is_finite
-from rtaa.monitor.admissible import PLATFORM_PREDICATES, MissionAdmissibility
+from rtaa.monitor.admissible import (
+    PLATFORM_PREDICATES,
+    SAFE_DISTANCE,
+    MissionAdmissibility,
+    gap_limit,
+)
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
@@ -109,7 +114,7 @@ class SuccessorSafeMonitor(_Guarded):
 
     Options (keyword arguments of `make_monitor`): `horizon` (H, default the
     mission's `monitor.horizon`), `traffic` (`TrafficBounds` of the other
-    vehicles, or a name of `TRAFFIC_MODELS`; default ``"highway-env"``), `jit`
+    vehicles, or a name of `TRAFFIC_MODELS`; default `DEFAULT_TRAFFIC`, ``"rss"``), `jit`
     (compile the hot path with the C compiler, default True), `compiled_sm`
     (check S_m with `MissionKernel`, default True; False steps the Python
     automaton and bound at every successor, the reference it is tested against).
@@ -172,7 +177,7 @@ class SuccessorSafeMonitor(_Guarded):
             rows[:, 1] = np.clip(rows[:, 1], 0.0, max_speed)
             kernel.load_plan(inp, rows)
         kernel.evaluate()
-        first_k, code, checksum = kernel.summary.tolist()
+        first_k, code, checksum, value = kernel.summary.tolist()
         if not math.isfinite(checksum):
             return _input_violation("a non-finite ego, other vehicle or command"), None
         successors = kernel.successors.copy()
@@ -184,10 +189,10 @@ class SuccessorSafeMonitor(_Guarded):
                 return violation, successors
         if not platform_k:
             return None, successors
-        predicate = PLATFORM_PREDICATES[int(code) - 1]
-        value = float(kernel.steps[platform_k - 1, int(code) - 1])
-        margin = value - getattr(self.mission.platform, predicate)
-        return Violation(predicate, "S_p", platform_k, margin), successors
+        predicate = (*PLATFORM_PREDICATES, SAFE_DISTANCE)[int(code) - 1]
+        limits = {"gap": gap_limit(self.mission), "ttc": self.mission.platform.ttc,
+                  "road_margin": self.mission.platform.road_margin, SAFE_DISTANCE: 0.0}
+        return Violation(predicate, "S_p", platform_k, value - limits[predicate]), successors
 
     def _mission_check(
         self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
