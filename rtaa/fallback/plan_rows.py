@@ -35,7 +35,7 @@ import numpy as np
 from rtaa.fallback.lane_plans import LanePlan
 from rtaa.fallback.speed_ocp import rows_per_step
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import reachable_sets
+from rtaa.model.reachable import predicted_sets
 from rtaa.model.state import MonitorInput
 from rtaa.spec.formula import Overlaps
 from rtaa.spec.predicates import in_restricted
@@ -57,7 +57,6 @@ class Traffic:
     computation per solve). Index 0 is an empty vehicle parked far away."""
 
     def __init__(self, fallback: MPCFallback, inp: MonitorInput) -> None:
-        road = fallback.mission.road
         others = inp.others
         times = (np.arange(fallback.checked_steps) + 1) * fallback.settings.step
         chosen = type(others)(
@@ -65,16 +64,22 @@ class Traffic:
             np.concatenate([[0.0], others.vx]), np.concatenate([[0.0], others.vx]),
             np.zeros(len(others) + 1), np.zeros(len(others) + 1, dtype=int),
         )  # fmt: skip
-        sets = reachable_sets(chosen, times, road.speed_limit, fallback.traffic)
+        period = fallback.config.step_duration
+        road = fallback.mission.road
+        sets = predicted_sets(chosen, inp.y, times, road, fallback.traffic, period)
         self.side = np.where(chosen.x > inp.x, 1.0, -1.0)
         self.side[0] = 1.0
         """+1 ahead (centre ahead of the ego's), −1 behind."""
+        self.exempt = np.zeros(len(chosen), dtype=bool) if sets.exempt is None else (
+            sets.exempt[0] & (self.side < 0))
+        """Followers the traffic model leaves out (behind, in the ego's lane)."""
         self.bound = np.where(self.side[None, :] > 0, sets.x_low, sets.x_high)
         """Position bound per step and vehicle, (N, M): lowest ahead, highest behind."""
         self.lowest = sets.speed_low
         """Lowest speed per step and vehicle, m/s."""
         self.y = chosen.y
-        self.reach = fallback.traffic.lateral_reach(times)[:, None]
+        self.reach = fallback.traffic.lateral_reach(
+            np.minimum(times, fallback.traffic.bounded_time(period)))[:, None]
         """Lateral reach per step, (N, 1), m."""
 
 
@@ -94,7 +99,7 @@ class PlanRows:
         ends = frames[m - 1 :: m]
         x_e, ey = ends[:, 0], ends[:, 1][:, None]
         dy = np.abs(traffic.y[None, :] - ey) - (traffic.reach + car.width)
-        near = dy < limits.gap + s.margin
+        near = (dy < limits.gap + s.margin) & ~traffic.exempt[None, :]
         lane_now = lane_index(ends[:, 1], road.lane_width, road.lanes)
         targets = np.array([plan.lane_at(min(k, s.horizon - 1)) for k in range(n)])
         band = road.lane_width / 2 + car.width / 2

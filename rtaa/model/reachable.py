@@ -87,10 +87,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.model.platform import lane_index
 from rtaa.model.rss import RssParams, ego_response
 from rtaa.model.state import OtherVehicles
 
@@ -99,6 +101,7 @@ __all__ = [
     "TRAFFIC_MODELS",
     "ReachableSets",
     "TrafficBounds",
+    "predicted_sets",
     "reachable_sets",
     "traffic_bounds",
 ]
@@ -273,3 +276,22 @@ def reachable_sets(
         speed_high=np.minimum(v + b.max_acceleration * bounded, cap),
         exempt=mask,
     )
+
+
+def predicted_sets(
+    others: OtherVehicles, ego_y: float, times: npt.ArrayLike, road: Any, bounds: TrafficBounds,
+    period: float,
+) -> ReachableSets:
+    """The traffic model's sets of `others` at `times` (s after the decision): bounded
+    for the decision periods of `period` s it commits to, with the followers in the
+    lane of the ego (at lateral position `ego_y`) exempt when it exempts them.
+
+    `road` is read by attribute (`speed_limit`, `lane_width`, `lanes`: a
+    `rtaa.spec.mission.Road`), since the model's room does not import the spec.
+    """
+    exempt = None
+    if bounds.responsible_only:
+        own = lane_index(ego_y, road.lane_width, road.lanes)
+        lanes = lane_index(np.asarray(others.y, dtype=float), road.lane_width, road.lanes)
+        exempt = lanes == own
+    return reachable_sets(others, times, road.speed_limit, bounds, period, exempt)

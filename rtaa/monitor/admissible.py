@@ -48,7 +48,8 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.platform import lane_index, road_margin
-from rtaa.model.reachable import ReachableSets, TrafficBounds, reachable_sets
+from rtaa.model.reachable import ReachableSets, TrafficBounds
+from rtaa.model.reachable import predicted_sets as reachable_predicted_sets
 from rtaa.model.rss import RssParams, safe_longitudinal_distance
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import Violation
@@ -214,18 +215,12 @@ def platform_values(
 
 def predicted_sets(
     mission: Mission, inp: MonitorInput, times: npt.ArrayLike, bounds: TrafficBounds,
-    period: float,
+    period: float, others: OtherVehicles | None = None,
 ) -> ReachableSets:
-    """The sets of `inp`'s other vehicles at `times` (s after the decision) under
-    `bounds`, bounded for the decision periods of `period` s the model commits to,
-    with the followers in the ego's lane exempt when the model exempts them."""
-    road = mission.road
-    exempt = None
-    if bounds.responsible_only:
-        own = lane_index(inp.y, road.lane_width, road.lanes)
-        others = np.asarray(inp.others.y, dtype=float)
-        exempt = lane_index(others, road.lane_width, road.lanes) == own
-    return reachable_sets(inp.others, times, road.speed_limit, bounds, period, exempt)
+    """`rtaa.model.reachable.predicted_sets` of the other vehicles (`inp`'s, or
+    `others`) around the ego of `inp` on `mission`'s road."""
+    vehicles = inp.others if others is None else others
+    return reachable_predicted_sets(vehicles, inp.y, times, mission.road, bounds, period)
 
 
 def platform_violation(
