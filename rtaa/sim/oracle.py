@@ -7,7 +7,7 @@ what they really do. The command is *admissible* iff every real successor
 (x_{t+k}, z_{t+k}), k = 1..H, lies in A = S_p ∩ S_m:
 
 - S_p: no collision, and the gap, TTC and road-margin limits of
-  `mission.platform` (`rtaa.monitor.admissible.platform_violation`, the other
+  `mission.platform` (`rtaa.monitor.admissible.platform_values`, the other
   vehicles known exactly);
 - S_m: the mission automaton not rejecting — it is stepped at every frame,
   so a restricted entry or a missed checkpoint between two successors counts —
@@ -18,19 +18,38 @@ The S_p and S_m definitions are the monitor's own (`rtaa.monitor.admissible`);
 only the successors differ. A successor at which the episode ends in success,
 or is truncated (road end), has nothing after it to check. The original env
 is never touched.
+
+Each S_p violation also says who is responsible (`rtaa.sim.responsibility`,
+RSS's rules) and which vehicle was involved: for a gap the nearest vehicle, for
+a TTC the leader that gives it, for a collision the vehicle highway-env crashed
+the ego into; the road margin and leaving the road are always the ego's. A
+command is *ego-inadmissible* when a successor violates S_m or an S_p predicate
+the ego is responsible for. The first violation may be another vehicle's (a
+follower closing in, a vehicle cutting in); the oracle then keeps holding the
+command to find whether one of the ego's follows within H.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import cast
+from typing import NamedTuple, cast
+
+import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
-from rtaa.monitor.admissible import current_sample, mission_violation, platform_violation
+from rtaa.monitor.admissible import (
+    PLATFORM_PREDICATES,
+    current_sample,
+    mission_violation,
+    platform_values,
+)
 from rtaa.monitor.base import Violation
 from rtaa.sim.env import MissionEnv
+from rtaa.sim.responsibility import Party, nearest_vehicle, responsible, ttc_leader
 from rtaa.spec.automaton import MissionState
 
 __all__ = ["OracleLabel", "label_command"]
@@ -48,27 +67,121 @@ class OracleLabel:
     """Successors actually checked (fewer than H when the episode ended first)."""
     horizon: int
     """H, the successors asked for."""
+    responsible: Party | None = None
+    """Who answers for `violation` when it is an S_p one: "ego" or "other" (RSS's
+    rules, `rtaa.sim.responsibility`); None when admissible or an S_m violation."""
+    other: int | None = None
+    """The vehicle involved in `violation`, as an index into the decision state's
+    ``others`` (`MissionEnv.world_state`); None when no other vehicle is."""
+    ego_violation: Violation | None = None
+    """The first violation within H the ego answers for — S_m, or S_p it is
+    responsible for; `violation` itself when that one is the ego's. None when every
+    violation within H is another vehicle's doing, or there is none."""
+
+    @property
+    def ego_inadmissible(self) -> bool:
+        """A successor within H violates S_m, or S_p with the ego responsible."""
+        return self.ego_violation is not None
+
+    @property
+    def others_only(self) -> bool:
+        """Inadmissible, but every violation within H was another vehicle's doing."""
+        return not self.admissible and self.ego_violation is None
+
+    def within(self, horizon: int) -> OracleLabel:
+        """The label a run with the shorter `horizon` ≤ H gives (its successors are
+        this run's first ones)."""
+        if not 1 <= horizon <= self.horizon:
+            raise ValueError(f"horizon must be in 1..{self.horizon}, found {horizon}")
+        first, ego = self.violation, self.ego_violation
+        if first is None or first.step > horizon:
+            return OracleLabel(True, None, min(self.successors, horizon), horizon)
+        return dataclasses.replace(
+            self,
+            successors=min(self.successors, horizon),
+            horizon=horizon,
+            ego_violation=ego if ego is not None and ego.step <= horizon else None,
+        )
 
 
-def _successor_violation(world: MissionEnv, k: int, crashed: bool) -> Violation | None:
-    """Why the clone's current state, successor k, lies outside S_p ∩ S_m (None: inside)."""
+class _Finding(NamedTuple):
+    """One violated predicate at one successor, with who answers for it."""
+
+    violation: Violation
+    responsible: Party | None
+    other: int | None
+
+    @property
+    def egos(self) -> bool:
+        """The ego answers for it: S_m, or S_p with the ego responsible."""
+        return self.responsible != "other"
+
+
+def _crash_partner(world: MissionEnv, state: MonitorInput) -> int | None:
+    """The vehicle highway-env crashed the ego into: of the crashed others, the one
+    whose footprint is nearest the ego's (its index in ``state.others``)."""
+    ego = world.vehicle
+    crashed = np.array([v.crashed for v in world.road.vehicles if v is not ego], dtype=bool)
+    return nearest_vehicle(world.mission, state, crashed if crashed.any() else None)
+
+
+def _platform_findings(
+    world: MissionEnv, path: list[MonitorInput], k: int, crashed: bool
+) -> list[_Finding]:
+    """Every S_p predicate the latest successor violates, in report order."""
+    mission, state = world.mission, path[-1]
+    involved = {
+        "collision": lambda: _crash_partner(world, state),
+        "gap": lambda: nearest_vehicle(mission, state),
+        "ttc": lambda: ttc_leader(mission, state),
+    }
+    found: list[tuple[str, float]] = [("collision", -math.inf)] if crashed else []
+    values = platform_values(
+        mission, state.x, state.y, state.speed, state.target_lane,
+        ReachableSets.exact(state.others),
+    )  # fmt: skip
+    margins = values.margins(mission)[:, 0].tolist()
+    found += [(n, m) for n, m in zip(PLATFORM_PREDICATES, margins, strict=True) if not m >= 0]
+    findings = []
+    for name, margin in found:
+        other = involved[name]() if name in involved else None
+        party = responsible(mission, path, other)
+        findings.append(_Finding(Violation(name, "S_p", k, margin), party, other))
+    return findings
+
+
+def _successor_findings(
+    world: MissionEnv, path: list[MonitorInput], k: int, info: dict[str, object],
+    terminated: bool,
+) -> list[_Finding]:
+    """Why the clone's current state, successor k, lies outside S_p ∩ S_m (empty: inside)."""
+    findings = _platform_findings(world, path, k, bool(info["crashed"]))
+    z = cast(MissionState, path[-1].mission_state)  # the env always carries its automaton state
     mission = world.mission
-    if crashed:
-        return Violation("collision", "S_p", k, -math.inf)
-    state = cast(MonitorInput, world.world_state())  # the fields of MonitorInput
-    found = platform_violation(
-        mission, state.x, state.y, state.speed, state.target_lane, state.others, step=k
-    )
+    found = mission_violation(mission, z, current_sample(mission, path[-1]), step=k)
     if found is not None:
-        return found
-    z = cast(MissionState, state.mission_state)  # the env always carries its automaton state
-    return mission_violation(mission, z, current_sample(mission, state), step=k)
+        findings.append(_Finding(found, None, None))
+    cause = str(info["cause"])
+    if not findings and terminated and cause != "success":
+        findings.append(_ended(cause, k))  # a failure the checks above did not name
+    return findings
 
 
-def _ended(cause: str, k: int) -> Violation:
+def _ended(cause: str, k: int) -> _Finding:
     if cause in ("collision", "off-road"):
-        return Violation(cause, "S_p", k, -math.inf)
-    return Violation(cause, "S_m", k, -math.inf)
+        return _Finding(Violation(cause, "S_p", k, -math.inf), "ego", None)
+    return _Finding(Violation(cause, "S_m", k, -math.inf), None, None)
+
+
+def _label(
+    first: _Finding | None, egos: _Finding | None, successors: int, horizon: int
+) -> OracleLabel:
+    if first is None:
+        return OracleLabel(True, None, successors, horizon)
+    return OracleLabel(
+        False, first.violation, successors, horizon, first.responsible, first.other,
+        None if egos is None else egos.violation,
+    )
 
 
 def label_command(env: MissionEnv, command: Command, horizon: int | None = None) -> OracleLabel:
@@ -78,15 +191,19 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
     if h < 1:
         raise ValueError(f"horizon must be ≥ 1, found {h}")
     world = env.clone()
+    path = [cast(MonitorInput, world.world_state())]  # the fields of MonitorInput
+    first: _Finding | None = None
     checked = 0
     for k in range(1, h + 1):
         _, _, terminated, truncated, info = world.step(command)
         checked = k
-        found = _successor_violation(world, k, bool(info["crashed"]))
-        if found is None and terminated and info["cause"] != "success":
-            found = _ended(info["cause"], k)  # a failure the checks above did not name
-        if found is not None:
-            return OracleLabel(False, found, checked, h)
+        path.append(cast(MonitorInput, world.world_state()))
+        findings = _successor_findings(world, path, k, info, terminated)
+        if first is None and findings:
+            first = findings[0]
+        egos = next((f for f in findings if f.egos), None)
+        if egos is not None:
+            return _label(first, egos, checked, h)
         if terminated or truncated:
-            break  # success or the road's end: no successor after this one
-    return OracleLabel(True, None, checked, h)
+            break  # success, a crash, the road's end: no successor after this one
+    return _label(first, None, checked, h)
