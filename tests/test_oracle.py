@@ -209,6 +209,7 @@ def test_oracle_looks_past_another_vehicles_violation_for_one_of_the_egos():
     assert label.violation.step == 1 and label.responsible == "other"
     assert label.ego_violation is not None and label.ego_violation.predicate == "restricted R"
     assert label.ego_violation.step == 3 and label.ego_inadmissible
+    assert label.ego_finding is not None and label.ego_finding.responsible is None
     shorter = label.within(2)
     assert not shorter.admissible and shorter.others_only and shorter.horizon == 2
     assert label.within(1).violation == label.violation

@@ -34,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import NamedTuple, cast
+from typing import cast
 
 import numpy as np
 
@@ -52,7 +52,25 @@ from rtaa.sim.env import MissionEnv
 from rtaa.sim.responsibility import Party, nearest_vehicle, responsible, ttc_leader
 from rtaa.spec.automaton import MissionState
 
-__all__ = ["OracleLabel", "label_command"]
+__all__ = ["Finding", "OracleLabel", "label_command"]
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One violated predicate at one real successor, with who answers for it."""
+
+    violation: Violation
+    """The predicate, its region, the successor k and the margin."""
+    responsible: Party | None
+    """"ego" or "other" for an S_p violation; None for an S_m one."""
+    other: int | None
+    """The vehicle involved, an index into the decision state's ``others``; None
+    when no other vehicle is (road margin, off road, S_m)."""
+
+    @property
+    def egos(self) -> bool:
+        """The ego answers for it: S_m, or S_p with the ego responsible."""
+        return self.responsible != "other"
 
 
 @dataclass(frozen=True)
@@ -73,48 +91,41 @@ class OracleLabel:
     other: int | None = None
     """The vehicle involved in `violation`, as an index into the decision state's
     ``others`` (`MissionEnv.world_state`); None when no other vehicle is."""
-    ego_violation: Violation | None = None
+    ego_finding: Finding | None = None
     """The first violation within H the ego answers for — S_m, or S_p it is
-    responsible for; `violation` itself when that one is the ego's. None when every
-    violation within H is another vehicle's doing, or there is none."""
+    responsible for — with its vehicle; the first violation itself when that one is
+    the ego's. None when every violation within H is another vehicle's doing, or
+    there is none."""
+
+    @property
+    def ego_violation(self) -> Violation | None:
+        """The violation of `ego_finding`, or None."""
+        return None if self.ego_finding is None else self.ego_finding.violation
 
     @property
     def ego_inadmissible(self) -> bool:
         """A successor within H violates S_m, or S_p with the ego responsible."""
-        return self.ego_violation is not None
+        return self.ego_finding is not None
 
     @property
     def others_only(self) -> bool:
         """Inadmissible, but every violation within H was another vehicle's doing."""
-        return not self.admissible and self.ego_violation is None
+        return not self.admissible and self.ego_finding is None
 
     def within(self, horizon: int) -> OracleLabel:
         """The label a run with the shorter `horizon` ≤ H gives (its successors are
         this run's first ones)."""
         if not 1 <= horizon <= self.horizon:
             raise ValueError(f"horizon must be in 1..{self.horizon}, found {horizon}")
-        first, ego = self.violation, self.ego_violation
+        first, ego = self.violation, self.ego_finding
         if first is None or first.step > horizon:
             return OracleLabel(True, None, min(self.successors, horizon), horizon)
         return dataclasses.replace(
             self,
             successors=min(self.successors, horizon),
             horizon=horizon,
-            ego_violation=ego if ego is not None and ego.step <= horizon else None,
+            ego_finding=ego if ego is not None and ego.violation.step <= horizon else None,
         )
-
-
-class _Finding(NamedTuple):
-    """One violated predicate at one successor, with who answers for it."""
-
-    violation: Violation
-    responsible: Party | None
-    other: int | None
-
-    @property
-    def egos(self) -> bool:
-        """The ego answers for it: S_m, or S_p with the ego responsible."""
-        return self.responsible != "other"
 
 
 def _crash_partner(world: MissionEnv, state: MonitorInput) -> int | None:
@@ -125,16 +136,22 @@ def _crash_partner(world: MissionEnv, state: MonitorInput) -> int | None:
     return nearest_vehicle(world.mission, state, crashed if crashed.any() else None)
 
 
+def _involved(world: MissionEnv, state: MonitorInput, predicate: str) -> int | None:
+    """The other vehicle an S_p `predicate` violated at `state` is about (None: none)."""
+    if predicate == "collision":
+        return _crash_partner(world, state)
+    if predicate == "gap":
+        return nearest_vehicle(world.mission, state)
+    if predicate == "ttc":
+        return ttc_leader(world.mission, state)
+    return None  # the road margin is the ego's own
+
+
 def _platform_findings(
     world: MissionEnv, path: list[MonitorInput], k: int, crashed: bool
-) -> list[_Finding]:
+) -> list[Finding]:
     """Every S_p predicate the latest successor violates, in report order."""
     mission, state = world.mission, path[-1]
-    involved = {
-        "collision": lambda: _crash_partner(world, state),
-        "gap": lambda: nearest_vehicle(mission, state),
-        "ttc": lambda: ttc_leader(mission, state),
-    }
     found: list[tuple[str, float]] = [("collision", -math.inf)] if crashed else []
     values = platform_values(
         mission, state.x, state.y, state.speed, state.target_lane,
@@ -144,43 +161,42 @@ def _platform_findings(
     found += [(n, m) for n, m in zip(PLATFORM_PREDICATES, margins, strict=True) if not m >= 0]
     findings = []
     for name, margin in found:
-        other = involved[name]() if name in involved else None
+        other = _involved(world, state, name)
         party = responsible(mission, path, other)
-        findings.append(_Finding(Violation(name, "S_p", k, margin), party, other))
+        findings.append(Finding(Violation(name, "S_p", k, margin), party, other))
     return findings
 
 
 def _successor_findings(
     world: MissionEnv, path: list[MonitorInput], k: int, info: dict[str, object],
     terminated: bool,
-) -> list[_Finding]:
+) -> list[Finding]:
     """Why the clone's current state, successor k, lies outside S_p ∩ S_m (empty: inside)."""
     findings = _platform_findings(world, path, k, bool(info["crashed"]))
     z = cast(MissionState, path[-1].mission_state)  # the env always carries its automaton state
     mission = world.mission
     found = mission_violation(mission, z, current_sample(mission, path[-1]), step=k)
     if found is not None:
-        findings.append(_Finding(found, None, None))
+        findings.append(Finding(found, None, None))
     cause = str(info["cause"])
     if not findings and terminated and cause != "success":
         findings.append(_ended(cause, k))  # a failure the checks above did not name
     return findings
 
 
-def _ended(cause: str, k: int) -> _Finding:
+def _ended(cause: str, k: int) -> Finding:
     if cause in ("collision", "off-road"):
-        return _Finding(Violation(cause, "S_p", k, -math.inf), "ego", None)
-    return _Finding(Violation(cause, "S_m", k, -math.inf), None, None)
+        return Finding(Violation(cause, "S_p", k, -math.inf), "ego", None)
+    return Finding(Violation(cause, "S_m", k, -math.inf), None, None)
 
 
 def _label(
-    first: _Finding | None, egos: _Finding | None, successors: int, horizon: int
+    first: Finding | None, egos: Finding | None, successors: int, horizon: int
 ) -> OracleLabel:
     if first is None:
         return OracleLabel(True, None, successors, horizon)
     return OracleLabel(
-        False, first.violation, successors, horizon, first.responsible, first.other,
-        None if egos is None else egos.violation,
+        False, first.violation, successors, horizon, first.responsible, first.other, egos
     )
 
 
@@ -192,7 +208,7 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
         raise ValueError(f"horizon must be ≥ 1, found {h}")
     world = env.clone()
     path = [cast(MonitorInput, world.world_state())]  # the fields of MonitorInput
-    first: _Finding | None = None
+    first: Finding | None = None
     checked = 0
     for k in range(1, h + 1):
         _, _, terminated, truncated, info = world.step(command)
