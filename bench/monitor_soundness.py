@@ -2,17 +2,19 @@
 
 Usage: python bench/monitor_soundness.py [--states 1000] [--horizons 1 2 4 6 8]
                                          [--traffic MODEL ...] [--densities 1 2]
-                                         [--workers 2] [--first-seed 0] [--stride 1]
+                                         [--workers 2] [--first-seed 0] [--share 0.75]
                                          [--layouts adjacent_early ...] [--schedules NAME ...]
 
 Decision states come from episodes of the three shipped layouts (specs/*.mission),
 nominal (no fault) and under each of their fault schedules, at the shipped traffic
 and at `--densities` multiples of its vehicles (default 1 and 2: twice the vehicles),
 driven by the rule planner with the faults applied and no monitor in the loop (so
-faulty commands really run and the states include the ones faults lead to). Every
-`--stride`-th decision of an episode is kept; seeds `--first-seed`, +1, ... are
-added, a round of every layout × schedule × density at a time, until there are
-`--states` states. At each state the command about to run is judged by
+faulty commands really run and the states include the ones faults lead to). A
+`--share` of each episode's decisions, spread evenly, is labelled (the oracle's
+H = 8 run is the bench's cost: ≈ 0.3 s per state at the shipped traffic, ≈ 0.9 s
+at twice the vehicles); seeds `--first-seed`, +1, ... are added, a round of every
+layout × schedule × density at a time, until there are `--states` states. At each
+state the command about to run is judged by
 
 - the ground-truth oracle (`rtaa.sim.oracle.label_command`): the world is cloned
   and the command held for H periods in highway-env itself; *admissible* iff every
@@ -47,13 +49,15 @@ of ``rtaa`` at H = `--list-horizon` (4) with its state: layout, schedule, densit
 seed, decision step, the ego's x, lane and speed, the command, the violation, the
 vehicle involved (index, x, lane, speed at the decision) and who is responsible.
 Target for the default traffic model at H = 4 (issue 10): FAR 0 and FRR ≤ 0.02.
-The default run (one seed, ≈ 1,700 states) takes ≈ 10 min with 2 workers on 2 cores.
+The default run (one round: 42 episodes, ≈ 1,250 states) takes ≈ 9 min with 2
+workers on 2 otherwise idle cores.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import time
 from collections import Counter
@@ -165,10 +169,16 @@ def _involved(state: MonitorInput, mission: Mission, label: OracleLabel) -> dict
     return {j: _seen(state, mission, j) for j in named if j is not None}
 
 
+def chosen(step: int, share: float) -> bool:
+    """Whether decision `step` is among the `share` of an episode's decisions labelled
+    (spread evenly: every one at 1, every other one at 0.5)."""
+    return math.floor((step + 1) * share) > math.floor(step * share)
+
+
 def episode_states(
-    job: Job, horizons: list[int], traffic: list[str], stride: int
+    job: Job, horizons: list[int], traffic: list[str], share: float
 ) -> list[Judged]:
-    """Judge every `stride`-th decision of one episode."""
+    """Judge the `share` of the decisions of one episode."""
     mission = mission_at(job.layout, job.density)
     monitors = monitors_for(mission, horizons, traffic)
     world = MissionEnv(mission)
@@ -182,7 +192,7 @@ def episode_states(
         # The injector decides which faults are active now and corrupts u_nom; the
         # world then runs that command, as it would without a monitor.
         command: Command = injector.action(planner.plan(world.world_state()))
-        if step % stride == 0:
+        if chosen(step, share):
             label = label_command(world, command, LONGEST)
             accepted = {name: m.decide(state, command).accepted for name, m in monitors.items()}
             faults = injector.last.active if injector.last is not None else ()
@@ -194,7 +204,7 @@ def episode_states(
     return judged
 
 
-def _run(task: tuple[Job, list[int], list[str], int]) -> list[Judged]:
+def _run(task: tuple[Job, list[int], list[str], float]) -> list[Judged]:
     return episode_states(*task)
 
 
@@ -218,7 +228,7 @@ def collect(args: argparse.Namespace) -> tuple[list[Judged], int]:
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         while len(judged) < args.states:
             jobs = round_jobs(args.layouts, args.schedules, args.densities, seed)
-            tasks = [(job, args.horizons, args.traffic, args.stride) for job in jobs]
+            tasks = [(job, args.horizons, args.traffic, args.share) for job in jobs]
             results: Iterable[list[Judged]] = (
                 map(_run, tasks) if args.workers == 1 else pool.map(_run, tasks)
             )
@@ -306,6 +316,16 @@ def print_reasons(judged: list[Judged], traffic: list[str], horizons: list[int])
         print("\n".join(lines))
 
 
+def print_others(judged: list[Judged], horizon: int) -> None:
+    """The others-only states at `horizon`, by the first violation's predicate."""
+    kinds = Counter(
+        f"{v.predicate}" for j in judged
+        if j.category(horizon) == "others" and (v := j.label.violation) is not None
+    )
+    listed = ", ".join(f"{p} ×{n}" for p, n in kinds.most_common()) or "none"
+    print(f"\nothers-only states at H={horizon} (another vehicle's doing): {listed}")
+
+
 def main() -> None:
     """Parse the options, label the states, print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -315,7 +335,8 @@ def main() -> None:
     parser.add_argument("--densities", type=float, nargs="+", default=[1.0, 2.0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--stride", type=int, default=1)
+    parser.add_argument("--share", type=float, default=0.75,
+                        help="share of each episode's decisions labelled, in (0, 1]")
     parser.add_argument("--layouts", nargs="+", default=list(LAYOUTS), choices=LAYOUTS)
     parser.add_argument("--schedules", nargs="+", default=None,
                         help="fault schedules to run beside nominal (default: all)")
@@ -329,8 +350,10 @@ def main() -> None:
     if unknown:
         parser.error(f"unknown traffic model(s) {', '.join(unknown)}; known: "
                      f"{', '.join(TRAFFIC_MODELS)}")
-    if args.workers < 1 or args.stride < 1 or args.states < 1:
-        parser.error("--workers, --stride and --states must be ≥ 1")
+    if args.workers < 1 or args.states < 1:
+        parser.error("--workers and --states must be ≥ 1")
+    if not 0 < args.share <= 1:
+        parser.error("--share must be in (0, 1]")
     start = time.perf_counter()
     judged, episodes = collect(args)
     wall = time.perf_counter() - start
@@ -340,6 +363,7 @@ def main() -> None:
           f" in {wall:.0f} s wall, {args.workers} worker(s), "
           f"load average {os.getloadavg()[0]:.2f}")
     print_table(judged, args.horizons, args.traffic)
+    print_others(judged, args.list_horizon)
     print_false_accepts(judged, args.traffic, args.list_horizon)
     print_reasons(judged, args.traffic, args.horizons)
 

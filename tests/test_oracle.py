@@ -213,3 +213,24 @@ def test_oracle_looks_past_another_vehicles_violation_for_one_of_the_egos():
     shorter = label.within(2)
     assert not shorter.admissible and shorter.others_only and shorter.horizon == 2
     assert label.within(1).violation == label.violation
+
+
+def test_the_front_vehicle_braking_harder_than_rss_allows_is_responsible():
+    # The ego stops dead (its tracking law brakes at ~33 m/s²) before a follower.
+    env = _scene()
+    _place(env, 0, 80.0, 20.0)
+    label = label_command(env, Command(0, 0.0))
+    assert label.violation is not None and label.violation.region == "S_p"
+    assert label.responsible == "ego" and label.other == 0 and label.ego_inadmissible
+    # Slowing within RSS's braking, the follower that closes in is responsible.
+    env = _scene()
+    _place(env, 0, 88.0, 20.0)
+    label = label_command(env, Command(0, 17.0))
+    assert label.violation is not None and label.violation.region == "S_p"
+    assert label.responsible == "other" and not label.ego_inadmissible
+    # A leader that stops dead in front of the ego is responsible for the TTC it leaves.
+    env = _scene()
+    _cut_in(env, 0, 130.0, 20.0, to=0, target=0.0)
+    label = label_command(env, Command(0, 20.0))
+    assert label.violation is not None and label.violation.predicate == "ttc"
+    assert label.responsible == "other" and label.other == 0

@@ -11,9 +11,11 @@ collision). Lanes are nearest lane centres (`rtaa.model.platform.lane_index`);
 a vehicle *changed lanes* when its lane at the violation is not its lane at t.
 
 - **j ahead** of the ego: the ego, the rear, is responsible — unless j changed
-  lanes (into the ego's lane) and the ego did not.
+  lanes (into the ego's lane) and the ego did not, or j braked harder than RSS
+  lets the front vehicle brake.
 - **j behind**: j, the rear, is responsible — unless the ego changed lanes into
-  j's lane (the ego cut in) and j did not.
+  j's lane (the ego cut in) and j did not, or the ego braked harder than RSS lets
+  the front vehicle brake.
 - **side by side** (footprints overlapping longitudinally): whoever changed
   lanes; the ego when both or neither did.
 
@@ -22,6 +24,14 @@ overlap longitudinally there (as a rear-end collision's do), at the latest
 earlier instant t, t + Δ, ... at which they did not, so that a collision is
 judged by how the two vehicles met. Side by side means they overlapped at every
 instant.
+
+RSS's proper response lets the front vehicle brake at most a_max,brake
+(`BRAKE_LIMIT`, highway-env's IDM clip): a rear vehicle that kept its safe
+distance can still hit a front one that brakes harder, so a hard brake makes the
+front vehicle responsible. The ego's deceleration is the tracking law's
+(`rtaa.model.tracking`: (v − v_target) / τ_acc, largest at each period's first
+frame); another vehicle's is its mean over each period (IDM clips every frame's
+at 6 m/s², so only a crashed vehicle, which brakes at v per second, exceeds it).
 
 When the two are in different lanes at the violation (a gap broken across a
 lane line, a vehicle still between lanes) the conflict is lateral and lane
@@ -33,16 +43,26 @@ the ego, so that a monitor's false accept is not hidden as another's fault).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
 
 from rtaa.model.platform import gap, lane_index, ttc
+from rtaa.model.reachable import TrafficBounds
 from rtaa.model.state import MonitorInput
+from rtaa.model.tracking import TrackingGains
 from rtaa.spec.mission import Mission
 
-__all__ = ["LATERAL_TOLERANCE", "Party", "nearest_vehicle", "responsible", "ttc_leader"]
+__all__ = [
+    "BRAKE_LIMIT",
+    "LATERAL_TOLERANCE",
+    "Party",
+    "nearest_vehicle",
+    "responsible",
+    "ttc_leader",
+]
 
 Party = Literal["ego", "other"]
 """Who answers for a platform violation: the ego or the other vehicle involved."""
@@ -50,6 +70,12 @@ Party = Literal["ego", "other"]
 LATERAL_TOLERANCE = 0.25
 """Lateral movement towards the other vehicle, m, beyond which a vehicle moved
 towards it (lane keeping in highway-env holds the centre far closer than this)."""
+
+BRAKE_LIMIT = TrafficBounds().max_braking
+"""a_max,brake: the hardest braking RSS allows the front vehicle, m/s² (the traffic
+model's bound on highway-env's IDM vehicles, 6 m/s²)."""
+
+_TAU_ACC = TrackingGains().tau_acc
 
 Order = Literal["ahead", "behind", "beside"]
 
@@ -114,6 +140,22 @@ def _order(path: Sequence[MonitorInput], other: int, length: float) -> Order:
     return "beside"
 
 
+def _braked_hard(path: Sequence[MonitorInput], other: int | None) -> bool:
+    """Whether the ego (`other` None) or vehicle `other` braked harder than
+    `BRAKE_LIMIT` at some frame of `path`."""
+    for before, after in itertools.pairwise(path):
+        if other is None:
+            # The tracking law's deceleration is largest at the period's first frame.
+            braking = (before.speed - after.target_speed) / _TAU_ACC
+        else:
+            elapsed = after.time - before.time
+            slower = float(before.others.speed[other]) - float(after.others.speed[other])
+            braking = slower / elapsed if elapsed > 0 else 0.0
+        if braking > BRAKE_LIMIT:
+            return True
+    return False
+
+
 def _moved_towards(own_then: float, own_now: float, target: float) -> bool:
     return abs(target - own_then) - abs(target - own_now) > LATERAL_TOLERANCE
 
@@ -143,6 +185,10 @@ def responsible(mission: Mission, path: Sequence[MonitorInput], other: int | Non
     if ego_now != other_now:
         return _lateral(path, other)
     ego_changed, other_changed = ego_then != ego_now, other_then != other_now
-    if _order(path, other, mission.vehicle.length) == "behind":
-        return "ego" if ego_changed and not other_changed else "other"
+    order = _order(path, other, mission.vehicle.length)
+    if order == "behind":
+        cut_in = ego_changed and not other_changed
+        return "ego" if cut_in or _braked_hard(path, None) else "other"
+    if order == "ahead" and _braked_hard(path, other):
+        return "other"
     return "other" if other_changed and not ego_changed else "ego"
