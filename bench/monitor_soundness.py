@@ -61,7 +61,6 @@ import math
 import os
 import time
 from collections import Counter
-from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -229,10 +228,7 @@ def collect(args: argparse.Namespace) -> tuple[list[Judged], int]:
         while len(judged) < args.states:
             jobs = round_jobs(args.layouts, args.schedules, args.densities, seed)
             tasks = [(job, args.horizons, args.traffic, args.share) for job in jobs]
-            results: Iterable[list[Judged]] = (
-                map(_run, tasks) if args.workers == 1 else pool.map(_run, tasks)
-            )
-            for states in results:
+            for states in pool.map(_run, tasks):
                 judged += states
             episodes += len(jobs)
             seed += 1
@@ -316,14 +312,16 @@ def print_reasons(judged: list[Judged], traffic: list[str], horizons: list[int])
         print("\n".join(lines))
 
 
-def print_others(judged: list[Judged], horizon: int) -> None:
-    """The others-only states at `horizon`, by the first violation's predicate."""
-    kinds = Counter(
-        f"{v.predicate}" for j in judged
-        if j.category(horizon) == "others" and (v := j.label.violation) is not None
-    )
-    listed = ", ".join(f"{p} ×{n}" for p, n in kinds.most_common()) or "none"
-    print(f"\nothers-only states at H={horizon} (another vehicle's doing): {listed}")
+def print_violations(judged: list[Judged], horizon: int) -> None:
+    """The inadmissible states at `horizon` by kind: the ego's violation behind each
+    ego-inadmissible state, the first violation behind each others-only one."""
+    ego = Counter(f"{v.predicate} ({v.region})" for j in judged
+                  if (v := j.label.within(horizon).ego_violation) is not None)
+    others = Counter(f"{v.predicate}" for j in judged
+                     if j.category(horizon) == "others" and (v := j.label.violation) is not None)
+    for what, kinds in (("ego-inadmissible", ego), ("others-only", others)):
+        listed = ", ".join(f"{p} ×{n}" for p, n in kinds.most_common()) or "none"
+        print(f"{what} states at H={horizon}: {listed}")
 
 
 def main() -> None:
@@ -363,7 +361,8 @@ def main() -> None:
           f" in {wall:.0f} s wall, {args.workers} worker(s), "
           f"load average {os.getloadavg()[0]:.2f}")
     print_table(judged, args.horizons, args.traffic)
-    print_others(judged, args.list_horizon)
+    print()
+    print_violations(judged, args.list_horizon)
     print_false_accepts(judged, args.traffic, args.list_horizon)
     print_reasons(judged, args.traffic, args.horizons)
 
