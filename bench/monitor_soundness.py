@@ -29,8 +29,9 @@ Responsibility (`rtaa.sim.responsibility`, RSS's rules, Shalev-Shwartz et al. 20
 each S_p violation the oracle finds names the vehicle involved (the nearest for a
 gap, the leader giving the TTC, highway-env's crash partner for a collision) and
 who is responsible: when the other vehicle is ahead, the ego (the rear) unless the
-other changed lanes into it; when it is behind, the other unless the ego cut in;
-side by side, whoever changed lanes (the ego when both or neither did); in a
+other changed lanes into it or braked harder than RSS lets a front vehicle brake
+(6 m/s²); when it is behind, the other unless the ego cut in or braked harder than
+that; side by side, whoever changed lanes (the ego when both or neither did); in a
 lateral conflict across a lane line, whoever moved towards the other (the ego when
 both or neither did); road margin and off-road are the ego's. A state is
 
@@ -38,7 +39,7 @@ both or neither did); road margin and off-road are the ego's. A state is
 - *ego-inadmissible*: some successor within H violates S_m, or S_p with the ego
   responsible;
 - *others-only*: violations within H, every one another vehicle's doing (a
-  follower closing in, a vehicle cutting in) — no monitor of the ego can prevent it.
+  follower closing in, a vehicle cutting in); a monitor is not held to these.
 
 Printed per monitor, traffic model and H: the confusion matrix (admissible,
 ego-inadmissible and others-only states, each accepted / rejected),
@@ -49,8 +50,9 @@ of ``rtaa`` at H = `--list-horizon` (4) with its state: layout, schedule, densit
 seed, decision step, the ego's x, lane and speed, the command, the violation, the
 vehicle involved (index, x, lane, speed at the decision) and who is responsible.
 Target for the default traffic model at H = 4 (issue 10): FAR 0 and FRR ≤ 0.02.
-The default run (one round: 42 episodes, ≈ 1,250 states) takes ≈ 9 min with 2
-workers on 2 otherwise idle cores.
+The default run (one round: 42 episodes, ≈ 1,250 states) needs ≈ 13 CPU-minutes,
+≈ 7 min with 2 workers on 2 otherwise idle cores (estimated from shorter runs; the
+wall time is printed).
 """
 
 from __future__ import annotations
