@@ -149,8 +149,9 @@ def test_a_faster_follower_closing_in_the_egos_lane_is_responsible_for_the_crash
     _place(env, 0, 85.0, 30.0)  # rear-ends the ego about a second from now
     label = label_command(env, Command(0, 20.0))
     assert not label.admissible and label.violation is not None
-    # The footprints overlap at the crash; how they met (the follower behind) decides.
-    assert label.violation.predicate == "collision"
+    # The gap breaks a frame before the crash (the oracle reads S_p at every frame);
+    # how they met (the follower behind) decides.
+    assert label.violation.predicate == "gap" and label.violation.step == 1
     assert label.responsible == "other" and label.other == 1
     assert not label.ego_inadmissible and label.others_only
 
@@ -190,7 +191,8 @@ def test_side_by_side_whoever_changed_lanes_is_responsible(ego_moves, party):
     else:
         _cut_in(env, 1, 98.0, 20.0, to=0, target=20.0)
     label = label_command(env, Command(1 if ego_moves else 0, 20.0))
-    assert label.violation is not None and label.violation.predicate == "collision"
+    # The gap breaks at a frame before they touch (the oracle reads S_p at every frame).
+    assert label.violation is not None and label.violation.predicate == "gap"
     assert label.responsible == party and label.other == 0
 
 

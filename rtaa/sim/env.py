@@ -150,6 +150,9 @@ class MissionEnv(AbstractEnv):
         self.metadata = dict(type(self).metadata)
         self._tracker = ProgressTracker(mission)
         self._decisions = 0
+        self.frame_states: list[WorldState] | None = None
+        """When a list, every frame of each decision period appends its `world_state`
+        here (cleared at each period's start; the oracle reads S_p at every frame)."""
         self._last_progress = 0.0
         base = _world.highway_config(mission)
         base.update(config or {})
@@ -229,6 +232,8 @@ class MissionEnv(AbstractEnv):
         dt = 1.0 / self.config["simulation_frequency"]
         ego = self.vehicle
         period_lane = int(ego.lane_index[2])
+        if self.frame_states is not None:
+            self.frame_states.clear()
         for frame in range(int(self.config["frames_per_decision"])):
             if plan is not None and frame % plan.frames_per_command == 0:
                 index = frame // plan.frames_per_command
@@ -243,6 +248,8 @@ class MissionEnv(AbstractEnv):
             cause = self._tracker.advance(
                 self._frame_sample(), crashed=ego.crashed, on_road=ego.on_road
             )
+            if self.frame_states is not None:
+                self.frame_states.append(self.world_state())
             if cause is not None:
                 break
         self._decisions += 1

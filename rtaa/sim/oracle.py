@@ -4,7 +4,8 @@ A monitor predicts successors with a model and bounds on the other vehicles;
 the oracle instead clones the world (`MissionEnv.clone`) and holds the command
 for H decision periods in highway-env itself, with the other vehicles doing
 what they really do. The command is *admissible* iff every real successor
-(x_{t+k}, z_{t+k}), k = 1..H, lies in A = S_p ∩ S_m:
+(x_{t+k}, z_{t+k}), k = 1..H, lies in A = S_p ∩ S_m, and every simulation frame
+between two successors in S_p (as the monitor checks its predicted frames):
 
 - S_p: no collision, and the gap, TTC and road-margin limits of
   `mission.platform` (`rtaa.monitor.admissible.platform_values`, the other
@@ -207,14 +208,19 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
     if h < 1:
         raise ValueError(f"horizon must be ≥ 1, found {h}")
     world = env.clone()
+    world.frame_states = []
     path = [cast(MonitorInput, world.world_state())]  # the fields of MonitorInput
     first: Finding | None = None
     checked = 0
     for k in range(1, h + 1):
         _, _, terminated, truncated, info = world.step(command)
         checked = k
+        # S_p at the frames between two successors, then S_p ∩ S_m at the successor.
+        findings = []
+        for frame in world.frame_states[:-1]:
+            findings += _platform_findings(world, [*path, cast(MonitorInput, frame)], k, False)
         path.append(cast(MonitorInput, world.world_state()))
-        findings = _successor_findings(world, path, k, info, terminated)
+        findings += _successor_findings(world, path, k, info, terminated)
         if first is None and findings:
             first = findings[0]
         egos = next((f for f in findings if f.egos), None)
