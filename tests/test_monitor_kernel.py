@@ -68,6 +68,9 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
     loaded = dataclasses.replace(inp, others=slots)
     sets = predicted_sets(mission, loaded, period * np.arange(1, k.horizon + 1), BOUNDS[bounds],
                           period)
+    speeds = np.concatenate([[inp.speed], k.frames[:, 3]])
+    decel = -np.diff(speeds) / k.config.frame_dt  # per frame; the successors' are every F-th
+    sets = sets.braked_by(decel[k.frames_per_step - 1 :: k.frames_per_step], BOUNDS[bounds])
     previous_y = inp.y
     for step, (x, y, _heading, speed, _fuel) in enumerate(k.successors):
         current = int(np.clip(np.floor(previous_y / road.lane_width + 0.5), 0, road.lanes - 1))

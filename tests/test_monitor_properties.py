@@ -78,6 +78,8 @@ def verdicts(
     np.testing.assert_array_equal(successors, frames[f - 1 :: f])
     times = dt * np.arange(1, horizon * f + 1)
     sets = predicted_sets(mission, inp, times, judge.traffic, kernel.config.step_duration)
+    speeds = np.concatenate([[inp.speed], frames[:, 3]])
+    sets = sets.braked_by(-np.diff(speeds) / dt, judge.traffic)
     rss = judge.traffic.ego_response(kernel.config.gains.tau_acc)
     check = MissionAdmissibility(mission)
     state = check.state_of(inp)
@@ -253,6 +255,8 @@ def test_no_accepted_commands_predicted_frame_overlaps_a_vehicles_reachable_set(
     frames = kernel.frames[: judge.horizon * kernel.frames_per_step]
     times = kernel.config.frame_dt * np.arange(1, len(frames) + 1)
     sets = predicted_sets(mission, inp, times, judge.traffic, kernel.config.step_duration)
+    speeds = np.concatenate([[inp.speed], frames[:, 3]])
+    sets = sets.braked_by(-np.diff(speeds) / kernel.config.frame_dt, judge.traffic)
     car = mission.vehicle
     # Footprints (length × width boxes) of the ego at each frame and of every position
     # each vehicle can hold then, compared directly: they must be apart on some axis.

@@ -59,10 +59,13 @@ to the successor-safe check. Its assumptions, each checked against highway-env
    moves toward the ego is the one cutting in, responsible for the gap it
    leaves (RSS's cut-in rule). highway-env's MOBIL only changes lanes when the
    new follower keeps a safe braking margin, which is that rule.
-3. *Followers in the ego's own lane are responsible for their distance.* A
-   vehicle behind the ego, in the lane the ego occupies at the decision
-   instant, is not bounded (`responsible_only`). Followers in any other lane
-   are: if the ego moves into their lane, it is the one cutting in.
+3. *Followers in the ego's own lane are responsible for their distance* — while
+   the ego brakes no harder than b (RSS lets the front vehicle brake by at most
+   b_max; `ReachableSets.braked_by`). A vehicle behind the ego, in the lane the
+   ego occupies at the decision instant, is then not bounded
+   (`responsible_only`); at a frame where the ego decelerates harder than b it
+   is. Followers in any other lane always are: if the ego moves into their
+   lane, it is the one cutting in.
 4. *Proper response.* At every predicted frame the ego keeps RSS's safe
    longitudinal distance (`rtaa.model.rss`) to every vehicle that can be ahead
    of it in its lane or target lane (`safe_distance`): braking to a standstill
@@ -85,6 +88,7 @@ reversing (as above), and vehicles outside the bounds (pass other bounds).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -197,8 +201,9 @@ class ReachableSets:
     speed_high: Array
     """Longitudinal speed, m/s."""
     exempt: npt.NDArray[np.bool_] | None = None
-    """Per vehicle (shape (1, M), bool): a follower the ego is not responsible for —
-    left out wherever its set lies surely behind the ego. None: none is."""
+    """Per vehicle (shape (1, M) or, per instant, (K, M); bool): a follower the ego is
+    not responsible for — left out wherever its set lies surely behind the ego. None:
+    none is."""
 
     @classmethod
     def exact(cls, others: OtherVehicles) -> ReachableSets:
@@ -213,10 +218,23 @@ class ReachableSets:
     def during(self, start: int, stop: int) -> ReachableSets:
         """The sets at instant indices start .. stop − 1."""
         part = slice(start, stop)
+        exempt = self.exempt
+        if exempt is not None and exempt.shape[0] > 1:
+            exempt = exempt[part]
         return ReachableSets(
             self.x_low[part], self.x_high[part], self.y_low[part], self.y_high[part],
-            self.speed_low[part], self.speed_high[part], self.exempt,
+            self.speed_low[part], self.speed_high[part], exempt,
         )
+
+    def braked_by(self, deceleration: npt.ArrayLike, bounds: TrafficBounds) -> ReachableSets:
+        """These sets with the exemption lifted at every instant at which the ego
+        decelerates (m/s², one per instant) harder than the traffic's own braking
+        bound: a follower answers for its distance only behind a front vehicle that
+        brakes within the bound (RSS)."""
+        if self.exempt is None:
+            return self
+        within = np.asarray(deceleration, dtype=float).reshape(-1, 1) <= bounds.max_braking
+        return dataclasses.replace(self, exempt=self.exempt & within)
 
     def __len__(self) -> int:
         return int(self.x_low.shape[0])

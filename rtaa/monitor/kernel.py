@@ -137,7 +137,8 @@ def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
 
 
 def _platform_step(slots: int) -> ca.Function:
-    """S_p at one frame: (state[5], tau, target lane, traffic[slots×7], params)
+    """S_p at one frame: (state[5], tau, target lane, ego deceleration, traffic[slots×7],
+    params)
     → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin,
     4 safe distance), its value].
 
@@ -151,6 +152,7 @@ def _platform_step(slots: int) -> ca.Function:
     successor = ca.SX.sym("successor", 5)
     tau = ca.SX.sym("tau")
     target = ca.SX.sym("target")
+    decel = ca.SX.sym("decel")
     traffic = ca.SX.sym("traffic", slots, 7)
     params = ca.SX.sym("params", _SCALARS)
     p = [params[i] for i in range(_SCALARS)]
@@ -171,7 +173,9 @@ def _platform_step(slots: int) -> ca.Function:
 
     # The worst cases. ahead > 0: surely ahead of the ego; behind ≥ 0: surely not ahead.
     ahead, behind = x_low - ex, ex - x_high
-    exempt = ca.logic_and(traffic[:, _EXEMPT], behind >= 0)
+    # A follower in the ego's lane answers for its distance while the ego brakes no
+    # harder than the traffic bound (RSS's front vehicle); a harder brake is the ego's.
+    exempt = ca.logic_and(ca.logic_and(traffic[:, _EXEMPT], behind >= 0), decel <= p[_BRAKE])
     dx = ca.fmax(ca.fmax(ahead, behind) - length, 0) + ca.if_else(exempt, math.inf, 0)
     dy = ca.fmax(ca.fabs(oy - ey) - (reach + width), 0)
     gap = ca.sqrt(ca.mmin(dx**2 + dy**2))
@@ -207,7 +211,7 @@ def _platform_step(slots: int) -> ca.Function:
                       ca.if_else(bad[3], 4, 0))))
     value = ca.if_else(bad[0], gap, ca.if_else(bad[1], ttc, ca.if_else(bad[2], margin, safe)))
     return ca.Function(
-        "platform_step", [successor, tau, target, traffic, params],
+        "platform_step", [successor, tau, target, decel, traffic, params],
         [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))],
     )
 
@@ -286,9 +290,11 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     # 2. S_p at every frame (TTC also counts the band of the lane each frame drives
     # to); the vehicles' table and params are shared by the H·F calls.
     traffic = _traffic(slots)(others, ego, scalars)
-    platform = _platform_step(slots).map("platform", "serial", n_frames, [3, 4], [])
+    platform = _platform_step(slots).map("platform", "serial", n_frames, [4, 5], [])
     tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
-    values = platform(frames, tau, ca.horzcat(*frame_lanes), traffic, scalars)
+    speeds = frames[3, :]
+    decel = (ca.horzcat(ego[3], speeds[:, : n_frames - 1]) - speeds) / dt
+    values = platform(frames, tau, ca.horzcat(*frame_lanes), decel, traffic, scalars)
     first = _first_violation(n_frames, frames_per_step)(values[4, :], values[5, :])
 
     # 3. Entries into region atoms strictly between two successors; the map hands

@@ -134,6 +134,8 @@ class NumpyReferenceMonitor:
         config, bounds = self.config, self.traffic
         times = config.frame_dt * np.arange(1, len(frames) + 1)
         sets = predicted_sets(self.mission, inp, times, bounds, config.step_duration)
+        speeds = np.concatenate([[inp.speed], frames[:, 3]])
+        sets = sets.braked_by(-np.diff(speeds) / config.frame_dt, bounds)
         rss = bounds.ego_response(config.gains.tau_acc)
         x, y, speed = frames[:, 0], frames[:, 1], frames[:, 3]
         return platform_values(self.mission, x, y, speed, np.array(lanes, dtype=float), sets, rss)
