@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench clean
+.PHONY: demo test test-slow test-rss lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -20,6 +20,11 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
+
+# The differential test against Intel's ad-rss: installs the optional extra first.
+test-rss: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,rss]'
+	$(BIN)/python -m pytest -q -rs -m rss tests/test_rss.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
