@@ -52,6 +52,12 @@ def situations(n: int, seed: int) -> dict[str, Array]:
     }
 
 
+def d_min_of(s: dict[str, Array]) -> Array:
+    """`rss_distance` (numpy) of every situation of `s`."""
+    return rss_distance(s["v_rear"], s["v_front"], s["response_time"], s["max_acceleration"],
+                        s["min_braking"], s["max_braking"])
+
+
 def by_definition(s: dict[str, Array]) -> Array:
     """Definition 1 typed out term by term, independently of `rss_distance`."""
     rho, a = s["response_time"], s["max_acceleration"]
@@ -65,7 +71,7 @@ def by_definition(s: dict[str, Array]) -> Array:
 
 def test_random_situations_match_definition_1_term_by_term():
     s = situations(SITUATIONS, seed=1)
-    np.testing.assert_allclose(rss_distance(**s), by_definition(s), rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(d_min_of(s), by_definition(s), rtol=RTOL, atol=ATOL)
 
 
 def test_zero_response_time_leaves_the_difference_of_the_braking_distances_clipped_at_zero():
@@ -75,7 +81,7 @@ def test_zero_response_time_leaves_the_difference_of_the_braking_distances_clipp
         s["v_rear"] ** 2 / (2 * s["min_braking"]) - s["v_front"] ** 2 / (2 * s["max_braking"]),
         0.0,
     )
-    d_min = rss_distance(**s)
+    d_min = d_min_of(s)
     np.testing.assert_allclose(d_min, expected, rtol=RTOL, atol=ATOL)
     # Both branches of the clip were drawn.
     assert np.count_nonzero(d_min == 0) > SITUATIONS // 10
@@ -89,20 +95,20 @@ def test_infinite_min_braking_drops_the_rear_vehicles_braking_term():
     expected = np.maximum(
         s["v_rear"] * rho + a * rho**2 / 2 - s["v_front"] ** 2 / (2 * s["max_braking"]), 0.0
     )
-    np.testing.assert_allclose(rss_distance(**s), expected, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(d_min_of(s), expected, rtol=RTOL, atol=ATOL)
 
 
 def test_a_faster_front_vehicle_never_needs_more_distance_and_d_min_is_never_negative():
     s = situations(SITUATIONS, seed=4)
-    d_min = rss_distance(**s)
+    d_min = d_min_of(s)
     faster = dict(s, v_front=s["v_front"] + 1.0)
     assert np.all(d_min >= 0)
-    assert np.all(rss_distance(**faster) <= d_min)
+    assert np.all(d_min_of(faster) <= d_min)
 
 
 def test_scalar_calls_with_rss_params_equal_the_broadcast_array_call():
     s = situations(200, seed=5)
-    arrays = rss_distance(**s)
+    arrays = d_min_of(s)
     for i in range(200):
         params = RssParams(s["response_time"][i], s["max_acceleration"][i],
                            s["min_braking"][i], s["max_braking"][i])
@@ -114,9 +120,11 @@ def test_casadi_backend_equals_the_numpy_one_on_random_situations():
     s = situations(SITUATIONS, seed=6)
     names = list(s)
     symbols = [ca.SX.sym(name) for name in names]
-    d_min = ca.Function("rss_distance", symbols, [rss_distance(*symbols, backend=ca)])
+    v_rear, v_front, rho, a, b_min, b_max = symbols
+    d_min = ca.Function("rss_distance", symbols,
+                        [rss_distance(v_rear, v_front, rho, a, b_min, b_max, backend=ca)])
     values = np.asarray(d_min.map(SITUATIONS)(*(s[name][None, :] for name in names))).ravel()
-    np.testing.assert_allclose(values, rss_distance(**s), rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(values, d_min_of(s), rtol=RTOL, atol=ATOL)
 
 
 def test_casadi_backend_with_the_egos_response_equals_the_numpy_one():
@@ -292,7 +300,7 @@ def test_safe_longitudinal_distance_equals_ad_rss_on_random_situations():
         ours[i] = safe_longitudinal_distance(s["v_rear"][i], s["v_front"][i], params)
         theirs[i] = ad_rss_distance(ad, s["v_rear"][i], s["v_front"][i], params)
     np.testing.assert_allclose(ours, theirs, rtol=RTOL, atol=ATOL)
-    np.testing.assert_allclose(rss_distance(**s), theirs, rtol=RTOL, atol=ATOL)
+    np.testing.assert_allclose(d_min_of(s), theirs, rtol=RTOL, atol=ATOL)
     # Both sides of the clip at 0, and the a = 0 and standstill edges, were compared.
     assert np.count_nonzero(theirs == 0) > SITUATIONS // 10
     assert np.count_nonzero(theirs > 0) > SITUATIONS // 10
