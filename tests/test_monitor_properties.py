@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from twins import assert_judged_alike
@@ -49,14 +51,17 @@ LAWS = settings(
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )
 
-_monitors: dict[tuple[int, str, int], object] = {}
+_monitors: dict[tuple[int, str, int, str | None], object] = {}
 
 
-def monitor(kind: type, mission: Mission, horizon: int | None = None):
-    """One monitor per (mission, kind, H), on CasADi's virtual machine (no C build)."""
-    key = (id(mission), kind.__name__, horizon or 0)
+def monitor(kind: type, mission: Mission, horizon: int | None = None,
+            traffic: str | None = None):
+    """One monitor per (mission, kind, H, traffic model), on CasADi's virtual machine
+    (no C build); `traffic` None is the default model."""
+    key = (id(mission), kind.__name__, horizon or 0, traffic)
     if key not in _monitors or _monitors[key].mission is not mission:  # type: ignore[attr-defined]
-        options = {} if kind is CurrentStateMonitor else {"horizon": horizon, "jit": False}
+        options = {} if kind is CurrentStateMonitor else {
+            "horizon": horizon, "traffic": traffic, "jit": False}
         _monitors[key] = kind(mission, **options)
     return _monitors[key]
 
@@ -149,25 +154,44 @@ def test_table_i_accepts_exactly_when_every_successor_is_platform_safe_and_feasi
 # --- (b) monotone in H ------------------------------------------------------------
 
 
-@LAWS
-@given(data=st.data())
-def test_a_command_rejected_at_horizon_h_is_rejected_the_same_way_at_every_longer_one(data):
-    mission = data.draw(MISSIONS)
-    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
-    decisions = [monitor(SuccessorSafeMonitor, mission, h).decide(inp, u_nom)
-                 for h in (1, 2, 4, 6, 8)]
-    for shorter, longer in itertools.pairwise(decisions):
-        if not shorter.accepted:
-            assert not longer.accepted
-            assert longer.violation == shorter.violation
+HORIZONS = (1, 2, 4, 6, 8)
+
+
+@pytest.mark.parametrize("traffic", sorted(TRAFFIC_MODELS))
+def test_a_command_rejected_at_horizon_h_is_rejected_the_same_way_at_every_longer_one(traffic):
+    """For every traffic model. The examples count the commands rejected short of the
+    longest horizon, by region, so that the law cannot hold vacuously (every command
+    accepted, or rejected only for one kind of reason)."""
+    rejected: Counter[str] = Counter()
+
+    @LAWS
+    @given(data=st.data())
+    def rejected_at_h_stays_rejected(data):
+        mission = data.draw(MISSIONS)
+        inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+        decisions = [monitor(SuccessorSafeMonitor, mission, h, traffic).decide(inp, u_nom)
+                     for h in HORIZONS]
+        for shorter, longer in itertools.pairwise(decisions):
+            if not shorter.accepted:
+                assert not longer.accepted
+                assert longer.violation == shorter.violation
+        first = next((d for d in decisions[:-1] if not d.accepted), None)
+        region = "none" if first is None or first.violation is None else first.violation.region
+        event(f"{traffic}: first rejected in {region}")
+        rejected[region] += 1
+
+    rejected_at_h_stays_rejected()
+    assert rejected["S_p"] > 0 and rejected["S_m"] > 0, dict(rejected)
 
 
 # --- (c) fail-safe ------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("traffic", sorted(TRAFFIC_MODELS))
 @LAWS
 @given(data=st.data())
-def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(data):
+def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(data, traffic):
+    """Under every traffic model (the current-state variant sees no traffic)."""
     mission = data.draw(MISSIONS)
     if data.draw(st.booleans()):
         inp, u_nom = data.draw(monitor_inputs(mission, non_finite=True)), data.draw(
@@ -176,7 +200,7 @@ def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(
         inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(
             commands(mission, non_finite=True))
     for kind in (SuccessorSafeMonitor, PlatformOnlyMonitor, CurrentStateMonitor):
-        decision = monitor(kind, mission).decide(inp, u_nom)
+        decision = monitor(kind, mission, traffic=traffic).decide(inp, u_nom)
         assert not decision.accepted
         assert decision.violation is not None and decision.violation.region == "input"
         assert decision.replacement is None
