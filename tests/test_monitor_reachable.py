@@ -10,6 +10,7 @@ position). ≥ 500 rollouts run under the slow marker, a smaller sample by defau
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,10 +42,22 @@ def one_vehicle(x: float, y: float, vx: float) -> OtherVehicles:
 
 
 def test_braking_bound_stops_at_standstill_instead_of_reversing():
-    sets = reachable_sets(one_vehicle(100.0, 0.0, 12.0), [1.0, 4.0], speed_limit=30.0)
+    lane_keeping = TrafficBounds(lateral_control_speed=0.0)
+    sets = reachable_sets(one_vehicle(100.0, 0.0, 12.0), [1.0, 4.0], 30.0, lane_keeping)
     # 12 m/s braking at 6 m/s²: 12 − 3 = 9 m after 1 s; stopped after 2 s, at 12 m.
     np.testing.assert_allclose(sets.x_low[:, 0], [109.0, 112.0])
     np.testing.assert_allclose(sets.speed_low[:, 0], [6.0, 0.0])
+
+
+def test_a_vehicle_that_may_change_lanes_progresses_at_its_course_share():
+    # Within one 1 s period the rss model's vehicle at 25 m/s may slow to 19 m/s and
+    # steer sideways at s = 4/0.6 m/s: its x-progress is at least √(1 − (s/19)²) of it.
+    bounds = TRAFFIC_MODELS["rss"]
+    sets = reachable_sets(one_vehicle(100.0, 0.0, 25.0), [1.0], 30.0, bounds, period=1.0)
+    share = math.sqrt(1 - (bounds.lateral_control_speed / 19.0) ** 2)
+    np.testing.assert_allclose(sets.x_low[0, 0], 100.0 + share * 22.0)
+    np.testing.assert_allclose(sets.speed_low[0, 0], share * 19.0)
+    np.testing.assert_allclose(sets.x_high[0, 0], 100.0 + 25.0 + 1.5)  # the speed bounds it
 
 
 def test_acceleration_bound_is_capped_at_the_speed_limit():

@@ -30,6 +30,14 @@ vehicle that has not crashed:
   4 m lanes, 2–40 m/s) gives at most 2.9 m in 0.5 s, 3.9 m in 1 s and 3.9 m per
   further second; the bound stays above it at every τ.
 
+- **progress while changing lanes** — the bounds act on the speed along the
+  heading (`OtherVehicles.speed`), but a vehicle changing lanes advances in x at
+  its speed times the cosine of its course. highway-env's lateral controller
+  commands at most s = lane width / TAU_LATERAL (4 m / 0.6 s ≈ 6.7 m/s,
+  `lateral_control_speed`) sideways, so the x-progress is at least
+  c·speed with c = √(1 − (s / v_end)²)⁺, v_end the lowest speed the bounds
+  allow by the end of the bounded time; upward the speed itself bounds it;
+
 The discrete Euler integration highway-env uses (position advanced with the
 speed at the start of each frame) moves a braking vehicle further and an
 accelerating one less far than the continuous formulas, so the continuous
@@ -106,6 +114,7 @@ __all__ = [
     "ReachableSets",
     "TrafficBounds",
     "predicted_sets",
+    "progress_share",
     "reachable_sets",
     "traffic_bounds",
 ]
@@ -125,6 +134,9 @@ class TrafficBounds:
     """Growth of the lateral reach r(τ), m/s (one 4 m lane per MOBIL decision period)."""
     lateral_offset: float = 1.0
     """r(0⁺): lateral reach of a lane change already under way, m."""
+    lateral_control_speed: float = 4.0 / 0.6
+    """s: the largest sideways speed of a lane change, m/s (a 4 m lane over
+    TAU_LATERAL), which slows the x-progress to √(v² − s²)."""
     bounded_periods: int | None = None
     """Decision periods over which the bounds hold (None: the whole horizon); beyond
     them each set moves at the vehicle's observed speed (a prediction)."""
@@ -134,7 +146,8 @@ class TrafficBounds:
     """Also require RSS's safe longitudinal distance to every possible leader."""
 
     def __post_init__(self) -> None:
-        for name in ("max_acceleration", "max_braking", "lateral_speed", "lateral_offset"):
+        for name in ("max_acceleration", "max_braking", "lateral_speed", "lateral_offset",
+                     "lateral_control_speed"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"traffic bound {name} must be finite and ≥ 0, found {value}")
@@ -164,7 +177,7 @@ TRAFFIC_MODELS: dict[str, TrafficBounds] = {
         safe_distance=True,
     ),
     "highway-env": TrafficBounds(),
-    "nominal": TrafficBounds(0.0, 0.0, 0.0, 0.0),
+    "nominal": TrafficBounds(0.0, 0.0, 0.0, 0.0, 0.0),
 }
 """Named traffic models: ``"rss"`` (responsibility-aware, the default),
 ``"highway-env"`` (every vehicle's worst case over the whole horizon: sound for
@@ -277,23 +290,41 @@ def reachable_sets(
     """
     b = bounds or TrafficBounds()
     tau = np.asarray(times, dtype=float).reshape(-1, 1)
-    bounded = np.minimum(tau, b.bounded_time(period))
+    held = b.bounded_time(period)
+    bounded = np.minimum(tau, held)
     beyond = tau - bounded
     x = np.asarray(others.x, dtype=float)[None, :]
     y = np.asarray(others.y, dtype=float)[None, :]
-    v = np.maximum(np.asarray(others.vx, dtype=float), 0.0)[None, :]
+    vx = np.maximum(np.asarray(others.vx, dtype=float), 0.0)[None, :]
+    v = np.maximum(np.asarray(others.speed, dtype=float), 0.0)[None, :]
     cap = np.maximum(v, speed_limit)
+    course = progress_share(v, min(held, float(np.max(tau, initial=0.0))), b)
+    if b.lateral_control_speed == 0:  # lane keeping: progress at the observed course
+        course = np.where(v > 0, np.minimum(vx / np.where(v > 0, v, 1.0), 1.0), 1.0)
     reach = b.lateral_reach(bounded)
     mask = None if exempt is None else np.asarray(exempt, dtype=bool).reshape(1, -1)
     return ReachableSets(
-        x_low=x + _braking_distance(v, bounded, b.max_braking) + v * beyond,
-        x_high=x + _accelerating_distance(v, cap, bounded, b.max_acceleration) + v * beyond,
+        x_low=x + course * _braking_distance(v, bounded, b.max_braking) + vx * beyond,
+        x_high=x + _accelerating_distance(v, cap, bounded, b.max_acceleration) + vx * beyond,
         y_low=y - reach,
         y_high=y + reach,
-        speed_low=np.maximum(v - b.max_braking * bounded, 0.0),
+        speed_low=course * np.maximum(v - b.max_braking * bounded, 0.0),
         speed_high=np.minimum(v + b.max_acceleration * bounded, cap),
         exempt=mask,
     )
+
+
+def progress_share(speed: npt.ArrayLike, until: float, bounds: TrafficBounds) -> Array:
+    """c: the least share of its speed a vehicle moving at `speed` (m/s, ≥ 0) puts into
+    x-progress until `until` s, while it may change lanes: √(1 − (s / v_end)²)⁺ with
+    v_end its lowest speed by then; 1 when lane changes are not bounded (s = 0)."""
+    s = bounds.lateral_control_speed
+    v_end = np.maximum(np.asarray(speed, dtype=float) - bounds.max_braking * until, 0.0)
+    if s == 0:
+        return np.ones_like(v_end)  # the nominal model: no lane change
+    with np.errstate(divide="ignore"):
+        ratio = np.where(v_end > s, s / np.where(v_end > 0, v_end, 1.0), 1.0)
+    return np.sqrt(1.0 - ratio**2)
 
 
 def predicted_sets(

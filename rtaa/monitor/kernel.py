@@ -74,10 +74,12 @@ _PARKED = 1e9
 
 # Parameter vector: scalars, then 6 numbers per region slot. _BOUNDED: how long the
 # traffic bounds hold (s, inf: always); _EXEMPTS, _SAFE: 1 when followers in the ego's
-# lane are exempt / the RSS safe distance is checked; _RHO: the ego's RSS response time.
+# lane are exempt / the RSS safe distance is checked; _RHO: the ego's RSS response time;
+# _LAT_CONTROL: the traffic's largest sideways speed (`TrafficBounds.lateral_control_speed`).
 (_LENGTH, _WIDTH, _LANE_WIDTH, _LANES, _GAP, _TTC, _MARGIN, _LIMIT,
- _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET, _BOUNDED, _EXEMPTS, _SAFE, _RHO) = range(16)
-_SCALARS = 16
+ _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET, _BOUNDED, _EXEMPTS, _SAFE, _RHO,
+ _LAT_CONTROL) = range(17)
+_SCALARS = 17
 _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
 _AT, _OVERLAPS = 0.0, 1.0
 
@@ -101,28 +103,39 @@ def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
 
 
 # Columns of the per-vehicle table `_traffic` makes once per evaluation.
-_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT = range(7)
+_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT, _COURSE, _VX = range(9)
+_COLUMNS = 9
 
 
 def _traffic(slots: int) -> ca.Function:
     """What the reachable sets need of each vehicle and no frame changes:
-    (others[slots×5], ego[5], params) → table[slots×7] = x, y, v, v_cap, time to a
-    standstill under full braking, time to v_cap under full acceleration, exempt
-    (1: a follower in the ego's lane at the decision instant, when the model exempts them)."""
+    (others[slots×5], ego[5], until, params) → table[slots×9] = x, y, speed v, v_cap,
+    time to a standstill under full braking, time to v_cap under full acceleration,
+    exempt (1: a follower in the ego's lane at the decision instant, when the model
+    exempts them), the progress share c of `rtaa.model.reachable.progress_share` over
+    `until` s, and the observed vx."""
     others = ca.SX.sym("others", slots, 5)
     ego = ca.SX.sym("ego", 5)
+    until = ca.SX.sym("until")
     params = ca.SX.sym("params", _SCALARS)
     # As rtaa.model.reachable: speeds below 0 are 0, and a bound of 0 (constant
     # velocity) divides by a tiny one.
-    v = ca.fmax(others[:, 2], 0)
+    vx = ca.fmax(others[:, 2], 0)
+    v = ca.fmax(others[:, 3], 0)
     cap = ca.fmax(v, params[_LIMIT])
     stop = v / ca.fmax(params[_BRAKE], 1e-12)
     capped = (cap - v) / ca.fmax(params[_ACCEL], 1e-12)
     lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
     own = lane_of(ego[1], lane_w, lanes)
     exempt = ca.logic_and(params[_EXEMPTS] > 0, lane_of(others[:, 1], lane_w, lanes) == own)
-    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped, exempt)
-    return ca.Function("traffic", [others, ego, params], [ca.cse(table)])
+    lateral = params[_LAT_CONTROL]
+    v_end = ca.fmax(v - params[_BRAKE] * until, 0)
+    ratio = ca.if_else(v_end > lateral, lateral / ca.fmax(v_end, 1e-12), 1)
+    share = ca.sqrt(1 - ratio**2)
+    observed = ca.if_else(v > 0, ca.fmin(vx / ca.fmax(v, 1e-12), 1), 1)
+    course = ca.if_else(lateral > 0, share, observed)
+    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped, exempt, course, vx)
+    return ca.Function("traffic", [others, ego, until, params], [ca.cse(table)])
 
 
 def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
@@ -137,7 +150,7 @@ def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
 
 
 def _platform_step(slots: int) -> ca.Function:
-    """S_p at one frame: (state[5], tau, target lane, ego deceleration, traffic[slots×7],
+    """S_p at one frame: (state[5], tau, target lane, ego deceleration, traffic[slots×9],
     params)
     → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin,
     4 safe distance), its value].
@@ -153,23 +166,25 @@ def _platform_step(slots: int) -> ca.Function:
     tau = ca.SX.sym("tau")
     target = ca.SX.sym("target")
     decel = ca.SX.sym("decel")
-    traffic = ca.SX.sym("traffic", slots, 7)
+    traffic = ca.SX.sym("traffic", slots, _COLUMNS)
     params = ca.SX.sym("params", _SCALARS)
     p = [params[i] for i in range(_SCALARS)]
     length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
     ox, oy, v, cap = traffic[:, _X], traffic[:, _Y], traffic[:, _V], traffic[:, _CAP]
     ex, ey, ev = successor[0], successor[1], successor[3]
 
-    # The reachable sets: bounded for tb = min(tau, bounded time), then moving at v.
+    # The reachable sets: bounded for tb = min(tau, bounded time), then moving at the
+    # observed vx; the lower ones at the progress share c of the speed.
     tb = ca.fmin(tau, p[_BOUNDED])
-    drift = v * (tau - tb)
+    drift = traffic[:, _VX] * (tau - tb)
+    course = traffic[:, _COURSE]
     braking = ca.fmin(tb, traffic[:, _T_STOP])
-    x_low = ox + (v * braking - 0.5 * p[_BRAKE] * braking**2) + drift
+    x_low = ox + course * (v * braking - 0.5 * p[_BRAKE] * braking**2) + drift
     accelerating = ca.fmin(tb, traffic[:, _T_CAP])
     x_high = ox + (v * accelerating + 0.5 * p[_ACCEL] * accelerating**2
                    + cap * (tb - accelerating)) + drift
     reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tb
-    speed_low = ca.fmax(v - p[_BRAKE] * tb, 0)
+    speed_low = course * ca.fmax(v - p[_BRAKE] * tb, 0)
 
     # The worst cases. ahead > 0: surely ahead of the ego; behind ≥ 0: surely not ahead.
     ahead, behind = x_low - ex, ex - x_high
@@ -289,7 +304,8 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
 
     # 2. S_p at every frame (TTC also counts the band of the lane each frame drives
     # to); the vehicles' table and params are shared by the H·F calls.
-    traffic = _traffic(slots)(others, ego, scalars)
+    until = ca.fmin(scalars[_BOUNDED], dt * n_frames)
+    traffic = _traffic(slots)(others, ego, until, scalars)
     platform = _platform_step(slots).map("platform", "serial", n_frames, [4, 5], [])
     tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
     speeds = frames[3, :]
@@ -398,6 +414,7 @@ class AdmissibilityKernel:
         scalars[_EXEMPTS] = float(bounds.responsible_only)
         scalars[_SAFE] = float(bounds.safe_distance)
         scalars[_RHO] = self.config.gains.tau_acc
+        scalars[_LAT_CONTROL] = bounds.lateral_control_speed
         table = []
         for atom in self.atoms:
             if isinstance(atom, AtRegion):
