@@ -99,6 +99,16 @@ def test_generated_min_and_max_are_inline_not_libm_calls(tmp_path):
     assert "return (x < y || y != y) ? x : y;" in text
 
 
+
+def test_generated_entry_prefetches_its_code_and_computes_the_same(tmp_path, monkeypatch):
+    monkeypatch.setenv("RTAA_CACHE", str(tmp_path / "cache"))
+    reference = _function("codegen_prefetch")
+    text = _generate(reference, tmp_path).read_text()
+    entry = text.index("CASADI_SYMBOL_EXPORT int codegen_prefetch(const casadi_real** arg")
+    assert "rtaa_prefetch_code((const void *) &codegen_prefetch);" in text[entry:]
+    assert text.startswith("#ifndef _GNU_SOURCE")
+    _same(compile_function(reference), reference)
+
 def _cached_library(cache, name: str):
     (library,) = cache.glob(f"{name}-*.so")
     return library

@@ -11,6 +11,10 @@ that fails the check is rebuilt. Without a usable cache (none configured, or
 one that cannot be written, which is said once on stderr) it is built in a
 private temporary directory that is removed once the library is loaded;
 nothing is written to the working directory.
+
+The generated entry point first prefetches the library's own code: called
+after a period of simulation, its code is cold, and fetched a line at a time
+it costs more than the computation (`_PREFETCH_HELPER`).
 """
 
 from __future__ import annotations
@@ -58,15 +62,65 @@ def cache_directory() -> Path | None:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "rtaa"
 
 
+# Inside an episode each evaluation follows a period of simulation that has
+# evicted the library's code, and executing cold straight-line code stalls on one
+# instruction-cache line at a time (≈ 0.5 µs per KB here). The entry point first
+# asks for all of the library's code at once (prefetches run in parallel), so the
+# code then executes from L2 (bench/monitor_cost.py --episodes; a no-op where the
+# ELF program headers are not available).
+_PREFETCH_HELPER = r"""
+#if defined(__GNUC__) && defined(__linux__)
+#include <link.h>
+#define RTAA_PREFETCH_CODE 1
+static const char *rtaa_code_start, *rtaa_code_end;
+static int rtaa_find_code(struct dl_phdr_info *info, size_t size, void *data) {
+  const char *self = (const char *) data;
+  int i;
+  (void) size;
+  for (i = 0; i < info->dlpi_phnum; ++i) {
+    const ElfW(Phdr) *segment = &info->dlpi_phdr[i];
+    const char *start = (const char *) (info->dlpi_addr + segment->p_vaddr);
+    if (segment->p_type != PT_LOAD || !(segment->p_flags & PF_X)) continue;
+    if (self >= start && self < start + segment->p_memsz) {
+      rtaa_code_end = start + segment->p_memsz;
+      rtaa_code_start = start;
+      return 1;
+    }
+  }
+  return 0;
+}
+static void rtaa_prefetch_code(const void *self) {
+  const char *line;
+  if (!rtaa_code_start) dl_iterate_phdr(rtaa_find_code, (void *) self);
+  for (line = rtaa_code_start; line < rtaa_code_end; line += 64) __builtin_prefetch(line, 0, 2);
+}
+#endif
+"""
+
+
+def _with_code_prefetch(text: str, name: str) -> str:
+    """`text` whose exported `name` first prefetches the library's executable segment."""
+    entry = (f"CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res, "
+             "casadi_int* iw, casadi_real* w, int mem){")
+    if entry not in text or "#include <math.h>" not in text:
+        return text  # not the layout this was written for: leave it as generated
+    prefetch = f"\n#ifdef RTAA_PREFETCH_CODE\n  rtaa_prefetch_code((const void *) &{name});\n#endif"
+    text = text.replace(entry, entry + prefetch, 1)
+    text = text.replace("#include <math.h>", "#include <math.h>\n" + _PREFETCH_HELPER, 1)
+    # dl_iterate_phdr is a GNU extension, declared only with _GNU_SOURCE before any include.
+    return "#ifndef _GNU_SOURCE\n#define _GNU_SOURCE\n#endif\n" + text
+
+
 def _generate(function: ca.Function, directory: Path) -> Path:
-    """`function` as one C file in `directory`, with min and max inline."""
+    """`function` as one C file in `directory`, with min and max inline and its
+    code prefetched on entry."""
     generator = ca.CodeGenerator(f"{function.name()}.c")
     generator.add(function)
     source = Path(generator.generate(str(directory) + os.sep))
     text = source.read_text()
     for call, inline in _INLINE_MIN_MAX:
         text = text.replace(call, inline)
-    source.write_text(text)
+    source.write_text(_with_code_prefetch(text, function.name()))
     return source
 
 
