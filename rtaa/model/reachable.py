@@ -33,10 +33,13 @@ vehicle that has not crashed:
 - **progress while changing lanes** — the bounds act on the speed along the
   heading (`OtherVehicles.speed`), but a vehicle changing lanes advances in x at
   its speed times the cosine of its course. highway-env's lateral controller
-  commands at most s = lane width / TAU_LATERAL (4 m / 0.6 s ≈ 6.7 m/s,
-  `lateral_control_speed`) sideways, so the x-progress is at least
+  commands at most a lane width / TAU_LATERAL (4 m / 0.6 s ≈ 6.7 m/s) sideways,
+  and the slip angle adds to the course while the vehicle turns: with
+  s = 8 m/s (`lateral_control_speed`, held to 520 sampled rollouts with lane
+  changes at MOBIL's fastest and braking at the limit in
+  tests/test_monitor_reachable.py) the x-progress is at least
   c·speed with c = √(1 − (s / v_end)²)⁺, v_end the lowest speed the bounds
-  allow by the end of the bounded time; upward the speed itself bounds it;
+  allow by then (`progress_share`); upward the speed itself bounds it;
 
 The discrete Euler integration highway-env uses (position advanced with the
 speed at the start of each frame) moves a braking vehicle further and an
@@ -134,9 +137,10 @@ class TrafficBounds:
     """Growth of the lateral reach r(τ), m/s (one 4 m lane per MOBIL decision period)."""
     lateral_offset: float = 1.0
     """r(0⁺): lateral reach of a lane change already under way, m."""
-    lateral_control_speed: float = 4.0 / 0.6
-    """s: the largest sideways speed of a lane change, m/s (a 4 m lane over
-    TAU_LATERAL), which slows the x-progress to √(v² − s²)."""
+    lateral_control_speed: float = 8.0
+    """s: the largest sideways speed of a lane change, m/s, which slows the x-progress
+    to √(v² − s²): the lateral controller commands at most a 4 m lane over TAU_LATERAL
+    (6.7 m/s), and the bicycle's slip angle adds to the course while it turns."""
     bounded_periods: int | None = None
     """Decision periods over which the bounds hold (None: the whole horizon); beyond
     them each set moves at the vehicle's observed speed (a prediction)."""
@@ -298,7 +302,7 @@ def reachable_sets(
     vx = np.maximum(np.asarray(others.vx, dtype=float), 0.0)[None, :]
     v = np.maximum(np.asarray(others.speed, dtype=float), 0.0)[None, :]
     cap = np.maximum(v, speed_limit)
-    course = progress_share(v, min(held, float(np.max(tau, initial=0.0))), b)
+    course = progress_share(v, bounded, b)
     if b.lateral_control_speed == 0:  # lane keeping: progress at the observed course
         course = np.where(v > 0, np.minimum(vx / np.where(v > 0, v, 1.0), 1.0), 1.0)
     reach = b.lateral_reach(bounded)
@@ -314,12 +318,16 @@ def reachable_sets(
     )
 
 
-def progress_share(speed: npt.ArrayLike, until: float, bounds: TrafficBounds) -> Array:
+def progress_share(speed: npt.ArrayLike, until: npt.ArrayLike, bounds: TrafficBounds) -> Array:
     """c: the least share of its speed a vehicle moving at `speed` (m/s, ≥ 0) puts into
-    x-progress until `until` s, while it may change lanes: √(1 − (s / v_end)²)⁺ with
-    v_end its lowest speed by then; 1 when lane changes are not bounded (s = 0)."""
+    x-progress until `until` s (broadcast), while it may change lanes:
+    √(1 − (s / v_end)²)⁺ with v_end its lowest speed by then; 1 when lane changes are
+    not bounded (s = 0). c only falls with `until`, so c(τ)·(distance by τ) bounds the
+    progress by τ from below."""
     s = bounds.lateral_control_speed
-    v_end = np.maximum(np.asarray(speed, dtype=float) - bounds.max_braking * until, 0.0)
+    v_end = np.maximum(
+        np.asarray(speed, dtype=float) - bounds.max_braking * np.asarray(until, dtype=float), 0.0
+    )
     if s == 0:
         return np.ones_like(v_end)  # the nominal model: no lane change
     with np.errstate(divide="ignore"):

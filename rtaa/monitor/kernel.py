@@ -103,20 +103,18 @@ def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
 
 
 # Columns of the per-vehicle table `_traffic` makes once per evaluation.
-_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT, _COURSE, _VX = range(9)
+_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT, _OBSERVED, _VX = range(9)
 _COLUMNS = 9
 
 
 def _traffic(slots: int) -> ca.Function:
     """What the reachable sets need of each vehicle and no frame changes:
-    (others[slots×5], ego[5], until, params) → table[slots×9] = x, y, speed v, v_cap,
-    time to a standstill under full braking, time to v_cap under full acceleration,
-    exempt (1: a follower in the ego's lane at the decision instant, when the model
-    exempts them), the progress share c of `rtaa.model.reachable.progress_share` over
-    `until` s, and the observed vx."""
+    (others[slots×5], ego[5], params) → table[slots×9] = x, y, speed v, v_cap, time to a
+    standstill under full braking, time to v_cap under full acceleration, exempt (1: a
+    follower in the ego's lane at the decision instant, when the model exempts them),
+    the observed course vx / v, and the observed vx."""
     others = ca.SX.sym("others", slots, 5)
     ego = ca.SX.sym("ego", 5)
-    until = ca.SX.sym("until")
     params = ca.SX.sym("params", _SCALARS)
     # As rtaa.model.reachable: speeds below 0 are 0, and a bound of 0 (constant
     # velocity) divides by a tiny one.
@@ -128,14 +126,10 @@ def _traffic(slots: int) -> ca.Function:
     lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
     own = lane_of(ego[1], lane_w, lanes)
     exempt = ca.logic_and(params[_EXEMPTS] > 0, lane_of(others[:, 1], lane_w, lanes) == own)
-    lateral = params[_LAT_CONTROL]
-    v_end = ca.fmax(v - params[_BRAKE] * until, 0)
-    ratio = ca.if_else(v_end > lateral, lateral / ca.fmax(v_end, 1e-12), 1)
-    share = ca.sqrt(1 - ratio**2)
+    # The lane-keeping models' progress share: the observed course (vx / v).
     observed = ca.if_else(v > 0, ca.fmin(vx / ca.fmax(v, 1e-12), 1), 1)
-    course = ca.if_else(lateral > 0, share, observed)
-    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped, exempt, course, vx)
-    return ca.Function("traffic", [others, ego, until, params], [ca.cse(table)])
+    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped, exempt, observed, vx)
+    return ca.Function("traffic", [others, ego, params], [ca.cse(table)])
 
 
 def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
@@ -177,14 +171,17 @@ def _platform_step(slots: int) -> ca.Function:
     # observed vx; the lower ones at the progress share c of the speed.
     tb = ca.fmin(tau, p[_BOUNDED])
     drift = traffic[:, _VX] * (tau - tb)
-    course = traffic[:, _COURSE]
+    v_end = ca.fmax(v - p[_BRAKE] * tb, 0)
+    lateral = p[_LAT_CONTROL]
+    ratio = ca.if_else(v_end > lateral, lateral / ca.fmax(v_end, 1e-12), 1)
+    course = ca.if_else(lateral > 0, ca.sqrt(1 - ratio**2), traffic[:, _OBSERVED])
     braking = ca.fmin(tb, traffic[:, _T_STOP])
     x_low = ox + course * (v * braking - 0.5 * p[_BRAKE] * braking**2) + drift
     accelerating = ca.fmin(tb, traffic[:, _T_CAP])
     x_high = ox + (v * accelerating + 0.5 * p[_ACCEL] * accelerating**2
                    + cap * (tb - accelerating)) + drift
     reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tb
-    speed_low = course * ca.fmax(v - p[_BRAKE] * tb, 0)
+    speed_low = course * v_end
 
     # The worst cases. ahead > 0: surely ahead of the ego; behind ≥ 0: surely not ahead.
     ahead, behind = x_low - ex, ex - x_high
@@ -304,8 +301,7 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
 
     # 2. S_p at every frame (TTC also counts the band of the lane each frame drives
     # to); the vehicles' table and params are shared by the H·F calls.
-    until = ca.fmin(scalars[_BOUNDED], dt * n_frames)
-    traffic = _traffic(slots)(others, ego, until, scalars)
+    traffic = _traffic(slots)(others, ego, scalars)
     platform = _platform_step(slots).map("platform", "serial", n_frames, [4, 5], [])
     tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
     speeds = frames[3, :]
