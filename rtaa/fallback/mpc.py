@@ -88,6 +88,10 @@ class MPCSettings:
     """Ranking cost per lane a plan ends from the lane the mission wants."""
     margin: float = 0.5
     """Extra distance kept to gaps, regions and window ends, m."""
+    ttc_margin: float = 0.1
+    """Extra time gap kept to leaders, s: the QP's rows hold at its steps, the monitor
+    checks TTC at every simulation frame between them (a lane change's mid-step
+    frames count the vehicles of both lanes)."""
     plans: int = 1
     """Admissible-looking plans to find: the best, then alternatives for the loop to
     check should the best fail its check. Lane plans are tried best first, so once
@@ -97,8 +101,11 @@ class MPCSettings:
     max_acceleration: float = 6.0
     """Largest planned acceleration, m/s² (the physical limit highway-env gives its own
     traffic, `IDMVehicle.ACC_MAX`; the ego's tracking law itself has none)."""
-    max_braking: float = 8.0
-    """Largest planned braking, m/s² (the emergency law brakes harder)."""
+    max_braking: float = 6.0
+    """Largest planned braking, m/s²: the traffic's own bound (IDM's clip), so that a
+    follower stays responsible for its distance (RSS lets the front vehicle brake by
+    at most that; the monitor's responsibility-aware model holds the ego to it). The
+    emergency law brakes harder."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
@@ -106,6 +113,10 @@ class MPCSettings:
         for name in ("step", "max_acceleration", "max_braking"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"MPC {name} must be positive, found {getattr(self, name)}")
+        for name in ("margin", "ttc_margin"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"MPC {name} must be finite and ≥ 0, found {value}")
         if not self.deadline >= 0:
             raise ValueError(f"MPC deadline must be ≥ 0, found {self.deadline} s")
         if self.max_iterations < 0:
@@ -168,7 +179,7 @@ class MPCFallback(Fallback):
         car = mission.vehicle
         self.problem = SpeedProblem(
             s.horizon, self.frames_per_step, SLOTS, self.config.frame_dt,
-            self.config.gains.tau_acc, car.length, mission.platform.ttc, s.solver,
+            self.config.gains.tau_acc, car.length, mission.platform.ttc + s.ttc_margin, s.solver,
             s.max_iterations, hold=self.checked_steps - s.horizon,
         )  # fmt: skip
         self._warm: dict[tuple[int, bool], np.ndarray] = {}

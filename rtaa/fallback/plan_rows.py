@@ -8,8 +8,9 @@ then decides, from the plan's exact rollout, which rows of
 
 - a vehicle is *near* at a step when its reachable lateral band comes within
   the platform gap (plus the margin) of the ego's footprint: its gap row holds;
-- a vehicle ahead is *counted* when its band meets the band of the ego's lane or
-  of the commanded lane (the monitor's TTC rule): its TTC row holds;
+- a vehicle ahead is *counted* when its band meets the band of the ego's lane at
+  the step's start or end, or of the commanded lane (the monitor's TTC rule, which
+  it applies at every frame): its TTC row holds;
 - the `SLOTS` near or counted vehicles with the least headway along the rollout
   are the QP's; every near or counted vehicle, in a slot or not, is checked on
   the rollout (`violation`), so a plan is called admissible-looking only when
@@ -103,10 +104,14 @@ class PlanRows:
         lane_now = lane_index(ends[:, 1], road.lane_width, road.lanes)
         targets = np.array([plan.lane_at(min(k, s.horizon - 1)) for k in range(n)])
         band = road.lane_width / 2 + car.width / 2
-        centre = np.minimum(
-            np.abs(traffic.y[None, :] - lane_now[:, None] * road.lane_width),
-            np.abs(traffic.y[None, :] - targets[:, None] * road.lane_width),
-        )
+        # The lane each step starts in too: the monitor counts TTC at every frame, and a
+        # step's frames before the lane line is crossed count the lane left behind.
+        lane_then = np.concatenate([lane_index(inp.y, road.lane_width, road.lanes)[None],
+                                    lane_now[:-1]])
+        centre = np.minimum.reduce([
+            np.abs(traffic.y[None, :] - lanes[:, None] * road.lane_width)
+            for lanes in (lane_now, lane_then, targets)
+        ])
         counted = (centre < band + traffic.reach) & (traffic.side[None, :] > 0)
         near[:, 0] = counted[:, 0] = False
         headway = traffic.side[None, :] * (traffic.bound - x_e[:, None]) - car.length
