@@ -1,12 +1,13 @@
 """Time the MPC fallback on rejected decision states: median and p99 at N = 10 and 20.
 
-Usage: python bench/fallback_cost.py [--states 500] [--vehicles 20] [--traffic nominal]
+Usage: python bench/fallback_cost.py [--states 500] [--vehicles 20] [--traffic rss]
                                      [--seeds-from 100] [--no-ipopt]
 
 Decision states are real and rejected: the three shipped layouts run in
 highway-env with `--vehicles` other vehicles under each of their six fault
 schedules (seeds `--seeds-from`, +1, ...), guarded by the successor-safe monitor
-with `--traffic`; every input the monitor rejects is kept, until `--states`.
+with `--traffic` (default: the monitor's); every input the monitor rejects is kept,
+until `--states`.
 Each state is then handed to the MPC fallback at N = 10 and N = 20 (δ = 0.2 s,
 the shipped specs' step), in the order the episodes met them (warm-started from
 the previous solve; reset when a new episode begins), with the default QP solver
@@ -39,6 +40,7 @@ import numpy as np
 
 from rtaa.fallback import make_fallback
 from rtaa.model.command import Command, CommandPlan
+from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import register_monitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
@@ -140,7 +142,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=500)
     parser.add_argument("--vehicles", type=int, default=20)
-    parser.add_argument("--traffic", default="nominal")
+    parser.add_argument("--traffic", default=DEFAULT_TRAFFIC)
     parser.add_argument("--seeds-from", type=int, default=100)
     parser.add_argument("--no-ipopt", action="store_true")
     args = parser.parse_args()

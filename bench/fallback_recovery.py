@@ -10,7 +10,7 @@ fallback's), and prints per (traffic, fallback): mission success with its
 Wilson 95 % interval, the failure causes, collisions, fallback calls and
 emergency-law runs per episode. Then every episode the conservative fallback
 loses by "missed checkpoint" or "restricted entry", with what the MPC did
-there. The default traffic model is the monitor's default (sound reachable sets).
+there. The traffic models are `nominal` and the monitor's default (`DEFAULT_TRAFFIC`).
 Target: success with ``mpc`` ≥ 0.85, and no collision.
 """
 
@@ -24,6 +24,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.sim.runner import RunSettings, run_episode
 from rtaa.spec.compile import load_mission
 
@@ -60,7 +61,7 @@ def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--traffic", nargs="+", default=["nominal", "highway-env"])
+    parser.add_argument("--traffic", nargs="+", default=["nominal", DEFAULT_TRAFFIC])
     parser.add_argument("--specs", nargs="+", default=list(LAYOUTS))
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()

@@ -11,9 +11,9 @@ C compiler) and by `rtaa.monitor.numpy_reference` in the same run. Two times
 per decision: the decision proper (prediction, S_p, S_m: `Decision.elapsed`)
 and the whole `decide` call, which also builds the Decision (the monitor only
 judges: the fallback runs in the assurance loop, `rtaa.assurance`).
-`--traffic` picks the traffic model (the sound default rejects nearly every
-command in traffic, so S_m is rarely reached; "nominal" accepts most and so
-checks S_m along all H successors).
+`--traffic` picks the traffic model (default: the monitor's, "rss", which accepts
+most commands and so checks S_p at every frame and S_m along all H successors;
+"highway-env" rejects nearly every command early).
 `--breakdown` also times the kernel's parts. Target (decision proper): median
 ≤ 20 µs and p99 ≤ 50 µs at H = 4 with 20 vehicles.
 
@@ -36,6 +36,7 @@ from typing import cast
 import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
@@ -123,7 +124,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--horizons", type=int, nargs="+", default=[1, 2, 4, 6, 8])
     parser.add_argument("--vehicles", type=int, nargs="+", default=[20, 50])
-    parser.add_argument("--traffic", default="highway-env")
+    parser.add_argument("--traffic", default=DEFAULT_TRAFFIC)
     parser.add_argument("--breakdown", action="store_true")
     parser.add_argument("--episodes", type=int, default=0)
     args = parser.parse_args()

@@ -223,8 +223,9 @@ def run(
         str | None,
         typer.Option(
             "--traffic",
-            help="Other vehicles as predicting monitors see them: 'highway-env' (sound "
-            "reachable sets, the default) or 'nominal' (constant velocity, in lane).",
+            help="Other vehicles as predicting monitors see them: 'rss' (responsibility-"
+            "aware bounds, the default), 'highway-env' (every vehicle's worst case over the "
+            "horizon) or 'nominal' (constant velocity, in lane; not sound).",
         ),
     ] = None,
     trace: Annotated[
