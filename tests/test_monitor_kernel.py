@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from rtaa.model.command import executable_lane
 from rtaa.model.compiled import compiled
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds
+from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds, ttc_sets
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.admissible import platform_values, predicted_sets
 from rtaa.monitor.kernel import (
@@ -71,11 +71,14 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
     speeds = np.concatenate([[inp.speed], k.frames[:, 3]])
     decel = -np.diff(speeds) / k.config.frame_dt  # per frame; the successors' are every F-th
     sets = sets.braked_by(decel[k.frames_per_step - 1 :: k.frames_per_step], BOUNDS[bounds])
+    judged = ttc_sets(slots, period * np.arange(1, k.horizon + 1), road.speed_limit,
+                      BOUNDS[bounds], period)
     previous_y = inp.y
     for step, (x, y, _heading, speed, _fuel) in enumerate(k.successors):
         current = int(np.clip(np.floor(previous_y / road.lane_width + 0.5), 0, road.lanes - 1))
         held = executable_lane(u_nom.target_lane, current, road.lanes)
-        values = platform_values(mission, x, y, speed, held, sets.at(step))
+        values = platform_values(mission, x, y, speed, held, sets.at(step), None,
+                                 judged.at(step))
         row = k.steps[step]
         expected = [values.gap[0], values.ttc[0], values.road_margin[0]]
         found = [row[STEP_GAP], row[STEP_TTC], row[STEP_ROAD_MARGIN]]

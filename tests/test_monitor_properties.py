@@ -22,7 +22,7 @@ from twins import assert_judged_alike
 
 from rtaa.model.command import executable_lane
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import TRAFFIC_MODELS
+from rtaa.model.reachable import TRAFFIC_MODELS, ttc_sets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import (
     MissionAdmissibility,
@@ -86,6 +86,8 @@ def verdicts(
     speeds = np.concatenate([[inp.speed], frames[:, 3]])
     sets = sets.braked_by(-np.diff(speeds) / dt, judge.traffic)
     rss = judge.traffic.ego_response(kernel.config.gains.tau_acc)
+    judged = ttc_sets(inp.others, times, road.speed_limit, judge.traffic,
+                      kernel.config.step_duration)
     check = MissionAdmissibility(mission)
     state = check.state_of(inp)
     assert state is not None
@@ -104,7 +106,8 @@ def verdicts(
         period = frames[(k - 1) * f : k * f]
         in_period = sets.during((k - 1) * f, k * f)
         values = platform_values(
-            mission, period[:, 0], period[:, 1], period[:, 3], held, in_period, rss
+            mission, period[:, 0], period[:, 1], period[:, 3], held, in_period, rss,
+            judged.during((k - 1) * f, k * f),
         )
         margins = values.margins(mission)
         # Margins exactly 0 (a gap of 0 against a limit of 0) are exact in both

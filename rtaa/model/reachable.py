@@ -77,23 +77,27 @@ to the successor-safe check. Its assumptions, each checked against highway-env
    (`responsible_only`); at a frame where the ego decelerates harder than b it
    is. Followers in any other lane always are: if the ego moves into their
    lane, it is the one cutting in.
-4. *Proper response.* At every predicted frame the ego keeps RSS's safe
+4. *TTC at the observed motion* (`observed_ttc`): TTC is the closing rate the
+   ego commands, judged against each vehicle at its observed velocity; a
+   leader's braking within the bounds is what the safe distance answers for.
+5. *Proper response.* At every predicted frame the ego keeps RSS's safe
    longitudinal distance (`rtaa.model.rss`) to every vehicle that can be ahead
    of it in its lane or target lane (`safe_distance`): braking to a standstill
    with the world's tracking law (exactly τ_acc·v, `rss.ego_response`) stops it
    behind a leader that brakes at b from where its set puts it.
-5. *Beyond the committed period* each set moves at the vehicle's observed
+6. *Beyond the committed period* each set moves at the vehicle's observed
    speed from where it stood at τ = Δ (speeds kept as they were then): a
    prediction, not a bound. The monitor decides again at τ = Δ, with the
    vehicles as they then are.
 
-Under 1–4, "accepted" implies: over the period the ego commits to, the ego
-causes no collision and keeps gap, TTC and road margin at every frame against
+Under 1–5, "accepted" implies: over the period the ego commits to, the ego
+causes no collision and keeps the gap and road margin at every frame against
 every behaviour of traffic within the bounds — collisions and gaps that a
-follower in its lane or a vehicle cutting in causes excepted; and at the end
-of that period braking in lane avoids every collision the ego would be
-responsible for, whatever the traffic then does within the bounds. Successors
-2..H are checked against the prediction of 5. Not covered: crashed vehicles and
+follower in its lane or a vehicle cutting in causes excepted — and the TTC
+against the traffic's observed motion; and at every frame braking in lane
+avoids every collision the ego would be responsible for, whatever the traffic
+then does within the bounds. Successors 2..H are checked against the
+prediction of 6. Not covered: crashed vehicles and
 reversing (as above), and vehicles outside the bounds (pass other bounds).
 """
 
@@ -113,6 +117,7 @@ from rtaa.model.state import OtherVehicles
 
 __all__ = [
     "DEFAULT_TRAFFIC",
+    "NOMINAL",
     "TRAFFIC_MODELS",
     "ReachableSets",
     "TrafficBounds",
@@ -120,6 +125,7 @@ __all__ = [
     "progress_share",
     "reachable_sets",
     "traffic_bounds",
+    "ttc_sets",
 ]
 
 Array = npt.NDArray[np.float64]
@@ -148,6 +154,10 @@ class TrafficBounds:
     """Leave out the followers in the ego's own lane (they keep their distance)."""
     safe_distance: bool = False
     """Also require RSS's safe longitudinal distance to every possible leader."""
+    observed_ttc: bool = False
+    """Judge TTC against the vehicles' observed motion (constant velocity, `NOMINAL`)
+    rather than these bounds: TTC measures the closing rate the ego commands, and a
+    leader's braking within the bounds is the safe distance's to answer."""
 
     def __post_init__(self) -> None:
         for name in ("max_acceleration", "max_braking", "lateral_speed", "lateral_offset",
@@ -175,13 +185,16 @@ class TrafficBounds:
         return self.lateral_offset + self.lateral_speed * np.asarray(tau, dtype=float)
 
 
+NOMINAL = TrafficBounds(0.0, 0.0, 0.0, 0.0, 0.0)
+"""Constant velocity in the lane: every bound 0."""
+
 TRAFFIC_MODELS: dict[str, TrafficBounds] = {
     "rss": TrafficBounds(
         lateral_speed=0.0, lateral_offset=0.0, bounded_periods=1, responsible_only=True,
-        safe_distance=True,
+        safe_distance=True, observed_ttc=True,
     ),
     "highway-env": TrafficBounds(),
-    "nominal": TrafficBounds(0.0, 0.0, 0.0, 0.0, 0.0),
+    "nominal": NOMINAL,
 }
 """Named traffic models: ``"rss"`` (responsibility-aware, the default),
 ``"highway-env"`` (every vehicle's worst case over the whole horizon: sound for
@@ -352,3 +365,13 @@ def predicted_sets(
         lanes = lane_index(np.asarray(others.y, dtype=float), road.lane_width, road.lanes)
         exempt = lanes == own
     return reachable_sets(others, times, road.speed_limit, bounds, period, exempt)
+
+
+def ttc_sets(
+    others: OtherVehicles, times: npt.ArrayLike, speed_limit: float, bounds: TrafficBounds,
+    period: float,
+) -> ReachableSets:
+    """The sets TTC is judged against: the bounds' own, or the observed motion
+    (`NOMINAL`) when the model judges TTC there (`TrafficBounds.observed_ttc`)."""
+    chosen = NOMINAL if bounds.observed_ttc else bounds
+    return reachable_sets(others, times, speed_limit, chosen, period)

@@ -187,12 +187,14 @@ def platform_values(
     target_lane: npt.ArrayLike,
     sets: ReachableSets,
     rss: RssParams | None = None,
+    ttc_sets: ReachableSets | None = None,
 ) -> PlatformValues:
     """Worst-case S_p quantities of the ego at (x, y, speed)[k] against `sets` at instant k.
 
     `target_lane` is the lane of the command held (a scalar or one per instant);
     the ego's lane is the one whose centre is nearest to y. With `rss` (the ego's
-    response, `rtaa.model.rss.ego_response`) the safe distance is computed too.
+    response, `rtaa.model.rss.ego_response`) the safe distance is computed too; TTC is
+    judged against `ttc_sets` when given (`rtaa.model.reachable.ttc_sets`), else `sets`.
     """
     road, car = mission.road, mission.vehicle
     ey = np.atleast_1d(np.asarray(y, dtype=float))
@@ -207,7 +209,11 @@ def platform_values(
     dy = np.maximum(_interval_distance(ey[:, None], sets.y_low, sets.y_high) - car.width, 0.0)
     gap = np.min(np.hypot(dx, dy), axis=-1, initial=np.inf)
     counts, inside = _band_membership(lane, target, sets, mission)
-    ttc = _worst_ttc(ex, ev, counts, inside, sets, mission)
+    if ttc_sets is None:
+        ttc = _worst_ttc(ex, ev, counts, inside, sets, mission)
+    else:
+        ttc = _worst_ttc(ex, ev, *_band_membership(lane, target, ttc_sets, mission), ttc_sets,
+                         mission)
     margin = road_margin(ey, car.width, road.lane_width, road.lanes)
     safe = None if rss is None else _worst_safe_distance(ex, ev, counts, sets, mission, rss)
     return PlatformValues(gap, ttc, margin, safe)

@@ -75,11 +75,12 @@ _PARKED = 1e9
 # Parameter vector: scalars, then 6 numbers per region slot. _BOUNDED: how long the
 # traffic bounds hold (s, inf: always); _EXEMPTS, _SAFE: 1 when followers in the ego's
 # lane are exempt / the RSS safe distance is checked; _RHO: the ego's RSS response time;
-# _LAT_CONTROL: the traffic's largest sideways speed (`TrafficBounds.lateral_control_speed`).
+# _LAT_CONTROL: the traffic's largest sideways speed (`TrafficBounds.lateral_control_speed`);
+# _OBSERVED_TTC: 1 when TTC is judged against the observed motion (`observed_ttc`).
 (_LENGTH, _WIDTH, _LANE_WIDTH, _LANES, _GAP, _TTC, _MARGIN, _LIMIT,
  _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET, _BOUNDED, _EXEMPTS, _SAFE, _RHO,
- _LAT_CONTROL) = range(17)
-_SCALARS = 17
+ _LAT_CONTROL, _OBSERVED_TTC) = range(18)
+_SCALARS = 18
 _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
 _AT, _OVERLAPS = 0.0, 1.0
 
@@ -183,6 +184,14 @@ def _platform_step(slots: int) -> ca.Function:
     reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tb
     speed_low = course * v_end
 
+    # TTC's sets: these, or the observed motion (rtaa.model.reachable.NOMINAL: the lower
+    # end at the observed course vx / v, the upper at the speed, no lateral reach).
+    observed = p[_OBSERVED_TTC] > 0
+    t_low = ca.if_else(observed, ox + traffic[:, _OBSERVED] * v * tau, x_low)
+    t_high = ca.if_else(observed, ox + v * tau, x_high)
+    t_speed = ca.if_else(observed, traffic[:, _OBSERVED] * v, speed_low)
+    t_reach = ca.if_else(observed, 0, reach)
+
     # The worst cases. ahead > 0: surely ahead of the ego; behind ≥ 0: surely not ahead.
     ahead, behind = x_low - ex, ex - x_high
     # A follower in the ego's lane answers for its distance while the ego brakes no
@@ -198,16 +207,20 @@ def _platform_step(slots: int) -> ca.Function:
     band = lane_w / 2 + width / 2
     centre = ca.fmin(ca.fabs(oy - lane * lane_w), ca.fabs(oy - target * lane_w))
     counts = centre < band + reach
-    unsure = ca.logic_or(centre >= band - reach, ahead <= 0)
-    sure_x = x_high + ca.if_else(unsure, math.inf, 0)
-    nearest_other = ca.vertcat(*_others_minimum(ca.vertsplit(sure_x)))
-    closing = ev - speed_low
     leader = ca.logic_and(counts, behind < 0)
-    can = ca.logic_and(leader, ca.fmax(x_low, ex) <= nearest_other)
-    course = ca.logic_and(can, closing > 0)
+    # TTC, on its sets.
+    t_ahead = t_low - ex
+    t_counts = centre < band + t_reach
+    unsure = ca.logic_or(centre >= band - t_reach, t_ahead <= 0)
+    sure_x = t_high + ca.if_else(unsure, math.inf, 0)
+    nearest_other = ca.vertcat(*_others_minimum(ca.vertsplit(sure_x)))
+    closing = ev - t_speed
+    t_leader = ca.logic_and(t_counts, ex - t_high < 0)
+    can = ca.logic_and(t_leader, ca.fmax(t_low, ex) <= nearest_other)
+    on_course = ca.logic_and(can, closing > 0)
     # (max(x_low, ex) − ex − length)⁺ = (ahead − length)⁺ over the closing speed on a
     # collision course; otherwise 1 / +0 = inf.
-    times = ca.fmax(ahead - length, ca.logic_not(course)) / ca.if_else(course, closing, 0)
+    times = ca.fmax(t_ahead - length, ca.logic_not(on_course)) / ca.if_else(on_course, closing, 0)
     ttc = ca.mmin(times)
     edge = lane_w / 2 - width / 2
     margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
@@ -411,6 +424,7 @@ class AdmissibilityKernel:
         scalars[_SAFE] = float(bounds.safe_distance)
         scalars[_RHO] = self.config.gains.tau_acc
         scalars[_LAT_CONTROL] = bounds.lateral_control_speed
+        scalars[_OBSERVED_TTC] = float(bounds.observed_ttc)
         table = []
         for atom in self.atoms:
             if isinstance(atom, AtRegion):

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from rtaa.model.command import Command, CommandPlan, executable_lane
 from rtaa.model.compiled import model_config
 from rtaa.model.platform import lane_index
-from rtaa.model.reachable import TrafficBounds, traffic_bounds
+from rtaa.model.reachable import TrafficBounds, traffic_bounds, ttc_sets
 from rtaa.model.reference import reference_frame
 from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.monitor.admissible import (
@@ -137,8 +137,11 @@ class NumpyReferenceMonitor:
         speeds = np.concatenate([[inp.speed], frames[:, 3]])
         sets = sets.braked_by(-np.diff(speeds) / config.frame_dt, bounds)
         rss = bounds.ego_response(config.gains.tau_acc)
+        judged = ttc_sets(inp.others, times, self.mission.road.speed_limit, bounds,
+                          config.step_duration)
         x, y, speed = frames[:, 0], frames[:, 1], frames[:, 3]
-        return platform_values(self.mission, x, y, speed, np.array(lanes, dtype=float), sets, rss)
+        held = np.array(lanes, dtype=float)
+        return platform_values(self.mission, x, y, speed, held, sets, rss, judged)
 
     def _entries(
         self, inp: MonitorInput, k: int, previous: Array, period: Array, gap: float, ttc: float
