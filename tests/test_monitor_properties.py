@@ -96,7 +96,7 @@ def verdicts(
         return int(lane_index(y, road.lane_width, road.lanes))
 
     previous = np.array([inp.x, inp.y, inp.heading, inp.speed, inp.fuel])
-    out, nearest = [], math.inf
+    out, nearest, ended = [], math.inf, False
     for k in range(1, horizon + 1):
         x, y, _, v, fuel = successors[k - 1]
         # The lane period k drives toward, as the world executes u_nom.
@@ -125,9 +125,13 @@ def verdicts(
             g = (k - 1) * f + j
             sample = Sample(inp.time + (g + 1) * dt, r[0], lane(r[1]), r[1], r[3], gap, ttc, r[4])
             state = check.automaton.step(state, sample)
+            ended = ended or check.succeeded(state)
         sample = Sample(inp.time + k * f * dt, x, lane(y), y, v, gap, ttc, fuel)
         state = check.automaton.step(state, sample)
-        out.append((bool(np.all(margins >= 0)), mission_violation(mission, state, sample) is None))
+        # A predicted success ends the episode: S_m is not judged from there on.
+        ended = ended or check.succeeded(state)
+        feasible = ended or mission_violation(mission, state, sample) is None
+        out.append((bool(np.all(margins >= 0)), feasible))
         previous = period[-1]
     return out, nearest
 

@@ -330,3 +330,31 @@ def test_rejects_a_lane_change_into_a_stopped_car_between_two_successors(traffic
         assert change.violation.region == "S_p" and change.violation.step == 1
         if traffic != "highway-env":  # worst-case sets let the car drift into lane 1 too
             assert judge.decide(inp, Command(1, 22.0)).accepted
+
+
+# --- a predicted success ends the check ----------------------------------------------
+
+
+def test_accepts_reaching_the_goal_in_time_although_later_successors_pass_the_budget():
+    # 2 s from the goal with 3 s of the time budget left: successors 3 and 4 lie past
+    # the budget, but the episode ends in success at the goal, before them.
+    automaton = MissionAutomaton.from_mission(MISSION)
+    y, visited = MISSION.road.lane_center(0), Sample(10.0, 330.0, 0, 0.0, 25.0)
+    state = automaton.step(automaton.initial(), visited)
+    x, time = 850.0, MISSION.budget.time - 3.0
+    state = automaton.step(state, Sample(time, x, 0, y, 25.0, fuel=0.1))
+    inp = MonitorInput(
+        time=time, fuel=0.1, x=x, y=y, heading=0.0, speed=25.0, lane=0, target_lane=0,
+        target_speed=25.0, others=FREE, visited=automaton.visited(state),
+        goal_reached=False, mission_state=state,
+    )
+    assert inp.visited == {"A"}
+    command = Command(0, 25.0)
+    for judge in (SuccessorSafeMonitor(MISSION, jit=False),
+                  SuccessorSafeMonitor(MISSION, jit=False, compiled_sm=False),
+                  NumpyReferenceMonitor(MISSION)):
+        assert judge.decide(inp, command).accepted
+    # Crawling instead misses the goal and the budget: rejected.
+    crawl = SuccessorSafeMonitor(MISSION, jit=False).decide(inp, Command(0, 2.0))
+    assert not crawl.accepted and crawl.violation is not None
+    assert crawl.violation.region == "S_m"

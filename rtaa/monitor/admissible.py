@@ -308,6 +308,12 @@ class MissionAdmissibility:
             self.remaining(state), sample.y,
         )
 
+    def succeeded(self, state: MissionState) -> bool:
+        """The mission succeeded at z: the goal reached and every component accepting.
+        The episode ends there, so a predicted successor after it is not judged."""
+        automaton = self.automaton
+        return automaton.goal_reached(state) and automaton.is_accepting(state)
+
     def violation(self, state: MissionState, sample: Sample, step: int = 0) -> Violation | None:
         """Why (x, z) ∉ S_m — a rejecting component, else the tightest broken
         obligation of the feasibility bound — or None when (x, z) ∈ S_m.

@@ -48,7 +48,7 @@ from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Plan
 from rtaa.spec.formula import AtRegion, Cmp, Conj, Const, Disj, Neg, Overlaps, StateFormula
 from rtaa.spec.mission import Mission
-from rtaa.spec.predicates import VISITED, PredicateAutomaton, Update
+from rtaa.spec.predicates import GOAL_REACHED, VISITED, PredicateAutomaton, Update
 
 __all__ = [
     "MAX_COMPILED_CHECKPOINTS",
@@ -165,6 +165,20 @@ def _rejecting(automaton: MissionAutomaton, locations: Any) -> Any:
     ])
 
 
+def _succeeded(automaton: MissionAutomaton, locations: Any) -> Any:
+    """The mission succeeded at these locations: the goal reached and every component
+    accepting (`MissionAutomaton.goal_reached` and `is_accepting`), which ends the
+    episode; nothing after it is judged."""
+    goal = next((i for i, a in enumerate(automaton.components) if a.kind == "goal"), None)
+    if goal is None:
+        return ca.SX(0)
+    accepting = [
+        _any([locations[i] == k for k, loc in enumerate(a.locations) if loc.accepting])
+        for i, a in enumerate(automaton.components)
+    ]
+    return ca.logic_and(locations[goal] == GOAL_REACHED, _all(accepting))
+
+
 # --- the feasibility bound ------------------------------------------------------
 
 
@@ -273,7 +287,8 @@ def _period(mission: Mission, automaton: MissionAutomaton, frames_per_step: int,
             frame_dt: float, regions: int) -> ca.Function:
     """S_m over one period k: (locations[n], registers[n], frames[5×F], step[5],
     events[regions], t0, base, elapsed) → (locations[n], registers[n], outside,
-    needs_python), where `base` = (k − 1)·F and `elapsed` = k·F·Δt."""
+    needs_python, succeeded), where `base` = (k − 1)·F and `elapsed` = k·F·Δt;
+    `succeeded` when the mission succeeds in the period (then `outside` is 0)."""
     step, feasible = automaton_function(automaton), feasibility_function(mission)
     checkpoints = [i for i, a in enumerate(automaton.components) if a.kind == "checkpoint"]
     road, n, f_count = mission.road, len(automaton.components), frames_per_step
@@ -302,10 +317,13 @@ def _period(mission: Mission, automaton: MissionAutomaton, frames_per_step: int,
     sample = ca.vertcat(
         t0 + elapsed, successor[0], lane, successor[1], successor[3], gap, ttc, successor[4],
     )
+    succeeded_first = ca.logic_and(entering, _succeeded(automaton, after))
     after, held = step(after, held, sample)
     visited = ca.vertcat(*(after[i] == VISITED for i in checkpoints))
     outside = ca.logic_or(_rejecting(automaton, after), ca.logic_not(feasible(visited, sample)))
-    results = ca.cse([after, held, outside, needs_python])
+    succeeded = ca.logic_or(succeeded_first, _succeeded(automaton, after))
+    outside = ca.logic_and(outside, ca.logic_not(succeeded))
+    results = ca.cse([after, held, outside, needs_python, succeeded])
     return ca.Function(
         "mission_period", [locations, registers, frames, values, events, t0, base, elapsed],
         results,
@@ -332,12 +350,15 @@ def _build(mission: Mission, horizon: int, frames_per_step: int, frame_dt: float
     # The successor's time offset as the Python loop computes it: (k·F)·Δt.
     elapsed = ca.DM([[k * frames_per_step * frame_dt for k in range(1, horizon + 1)]])
     along = period.mapaccum("mission_periods", horizon, 2)
-    _, _, outside, needs_python = along(
+    _, _, outside, needs_python, succeeded = along(
         locations, registers, frames, steps, events, ca.repmat(t0, 1, horizon), base, elapsed
     )
+    # The first period outside S_m, unless the mission succeeded before it (the episode
+    # ends there).
     first_k = ca.MX(0)
     for k in range(horizon, 0, -1):
-        first_k = ca.if_else(outside[k - 1], k, first_k)
+        before = ca.mmax(succeeded[: k - 1]) if k > 1 else ca.MX(0)
+        first_k = ca.if_else(ca.logic_and(outside[k - 1], ca.logic_not(before)), k, first_k)
     summary = ca.vertcat(first_k, ca.mmax(needs_python))
     return ca.Function(
         "mission_sm", [frames, steps, events, t0, locations, registers], [summary],

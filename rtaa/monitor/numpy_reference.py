@@ -117,12 +117,16 @@ class NumpyReferenceMonitor:
                 continue
             gap, ttc = float(values.gap[k * f - 1]), float(values.ttc[k * f - 1])
             period = frames[(k - 1) * f : k * f]
+            ended = False
             for entry in self._entries(inp, k, previous, period, gap, ttc):
                 state = self.admissibility.automaton.step(state, entry)
+                ended = ended or self.admissibility.succeeded(state)
             s = successors[k - 1]
             sample = Sample(inp.time + k * f * self.config.frame_dt, float(s[0]), int(lanes[k - 1]),
                             float(s[1]), float(s[3]), gap, ttc, float(s[4]))
             state = self.admissibility.automaton.step(state, sample)
+            if ended or self.admissibility.succeeded(state):
+                return None, successors  # the episode ends in success there
             violation = self.admissibility.violation(state, sample, k)
             if violation is not None:
                 return violation, successors

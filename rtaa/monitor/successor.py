@@ -218,16 +218,21 @@ class SuccessorSafeMonitor(_Guarded):
     ) -> Violation | None:
         """ẑ stepped along successors 1..last; the first (x̂, ẑ) ∉ S_m, or None."""
         step, check = self.admissibility.automaton.step, self.admissibility.violation
+        succeeded = self.admissibility.succeeded
         frames, dt, t0 = kernel.frames_per_step, kernel.config.frame_dt, inp.time
         steps = kernel.steps.tolist()
         successors = kernel.successors.tolist()
         for k in range(1, last + 1):
             gap, ttc, _margin, lane, entry = steps[k - 1]
             if entry < frames - 1:
-                state = self._read_entries(kernel, inp, state, k, gap, ttc)
+                state, ended = self._read_entries(kernel, inp, state, k, gap, ttc)
+                if ended:
+                    return None  # the episode ends in success: nothing after it counts
             x, y, _heading, speed, fuel = successors[k - 1]
             sample = Sample(t0 + k * frames * dt, x, int(lane), y, speed, gap, ttc, fuel)
             state = step(state, sample)
+            if succeeded(state):
+                return None
             violation = check(state, sample, k)
             if violation is not None:
                 return violation
@@ -236,8 +241,9 @@ class SuccessorSafeMonitor(_Guarded):
     def _read_entries(
         self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, k: int,
         gap: float, ttc: float,
-    ) -> MissionState:
-        """ẑ after the frames of period k at which the ego enters a region atom."""
+    ) -> tuple[MissionState, bool]:
+        """ẑ after the frames of period k at which the ego enters a region atom, and
+        whether the mission succeeded at one of them."""
         frames, dt, road = kernel.frames_per_step, kernel.config.frame_dt, self.mission.road
         entries = sorted({int(f) for f in kernel.events[k - 1].tolist() if f < frames - 1})
         for f in entries:
@@ -246,7 +252,9 @@ class SuccessorSafeMonitor(_Guarded):
             lane = int(lane_index(y, road.lane_width, road.lanes))
             sample = Sample(inp.time + (g + 1) * dt, x, lane, y, speed, gap, ttc, fuel)
             state = self.admissibility.automaton.step(state, sample)
-        return state
+            if self.admissibility.succeeded(state):
+                return state, True
+        return state, False
 
     def _build_kernels(self, vehicles: int) -> AdmissibilityKernel:
         """The prediction kernel for `vehicles` others and the S_m kernel on its buffers."""
