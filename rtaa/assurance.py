@@ -159,7 +159,7 @@ class AssuranceLoop:
         for candidate in (result, *result.alternatives):
             planned = candidate.plan.commands if candidate.plan is not None else (
                 candidate.command,)
-            if candidate.status != "ok" or not self._on_the_road(planned):
+            if candidate.status == "emergency" or not self._on_the_road(planned):
                 continue
             plan = candidate.plan if candidate.plan is not None else CommandPlan.held(
                 candidate.command)

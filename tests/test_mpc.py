@@ -128,7 +128,11 @@ def test_a_plan_with_status_ok_keeps_its_constraints_on_the_reference_rollout(pa
     assert result.plan is not None and result.plan.first == result.command
     assert _stated_violations(fallback, inp, result) == []
     for alternative in result.alternatives:
-        assert _stated_violations(fallback, inp, alternative) == []
+        # The optimised alternatives meet the constraints; the held commands behind
+        # them are offered unoptimised, for the loop's check alone.
+        assert alternative.status in ("ok", "held")
+        if alternative.status == "ok":
+            assert _stated_violations(fallback, inp, alternative) == []
 
 
 def test_the_property_above_sees_plans():
@@ -252,7 +256,8 @@ def test_no_plan_turns_into_a_restricted_region_the_ego_is_already_beside():
     result = fallback.solve(inp)
     assert result.status == "ok", result.cause
     for plan in (result, *result.alternatives):
-        assert all(c.target_lane < 2 for c in plan.plan.commands), plan.diagnostics
+        if plan.status == "ok":  # the held commands are the loop's to check
+            assert all(c.target_lane < 2 for c in plan.plan.commands), plan.diagnostics
 
 
 def test_a_plan_shorter_than_a_period_has_no_delayed_change_and_runs_what_it_rolled_out():
@@ -264,6 +269,8 @@ def test_a_plan_shorter_than_a_period_has_no_delayed_change_and_runs_what_it_rol
     result = fallback.solve(inp)
     assert result.status == "ok", result.cause
     for plan in (result, *result.alternatives):
+        if plan.status != "ok":
+            continue  # the held commands predict nothing; the loop checks them
         assert plan.diagnostics["change_at"] == 0.0
         frames = _rollout(mission, inp, plan.plan, fallback.frames_per_step * 5)
         m = fallback.frames_per_step
@@ -313,3 +320,17 @@ def _judge(path: Path):
     from rtaa.monitor.successor import SuccessorSafeMonitor
 
     return SuccessorSafeMonitor(_mission(path), traffic="nominal")
+
+
+def test_behind_its_plans_the_mpc_offers_held_commands_for_the_loop_to_check():
+    fallback = _mpc(LAYOUTS[0])
+    inp = _start(fallback.mission)
+    result = fallback.solve(inp)
+    assert result.status == "ok"
+    held = [a for a in result.alternatives if a.status == "held"]
+    road = fallback.mission.road
+    assert held and all(a.plan is not None and len(a.plan.commands) == 1 for a in held)
+    assert {a.command.target_lane for a in held} == set(range(road.lanes))
+    assert held[0].command.target_speed == road.speed_limit and held[-1].command.target_speed == 0
+    off = _mpc(LAYOUTS[0], held_commands=False).solve(inp)
+    assert all(a.status == "ok" for a in off.alternatives)

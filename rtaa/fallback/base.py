@@ -49,11 +49,14 @@ class FallbackResult:
     command: Command
     """The high-level command to execute (always finite, its lane on the road); the
     plan's first command when there is a plan."""
-    status: Literal["ok", "emergency"] = "ok"
-    """"emergency": the law could not be computed and the emergency command was returned."""
+    status: Literal["ok", "held", "emergency"] = "ok"
+    """"ok": the law's own plan (an optimiser's meets its constraints); "held": a command
+    held, offered unoptimised for the loop to check (`MPCSettings.held_commands`);
+    "emergency": the law could not be computed and the emergency command was returned."""
     cause: str | None = None
     """Why the result is an emergency ("non-finite input", "solver failed: …",
-    "deadline 20 ms overrun", ...); None when the status is ok."""
+    "deadline 20 ms overrun", ...), or why a "held" one stands in for a plan; None
+    when the status is ok."""
     plan: CommandPlan | None = None
     """The planned commands, one per fallback step, for fallbacks that plan; None for
     command-level fallbacks (the world then holds `command`)."""

@@ -92,6 +92,11 @@ class MPCSettings:
     """Extra time gap kept to leaders, s: the QP's rows hold at its steps, the monitor
     checks TTC at every simulation frame between them (a lane change's mid-step
     frames count the vehicles of both lanes)."""
+    held_commands: bool = True
+    """Offer the loop, after the optimised plans, the held commands of `_held` (each
+    checked by the monitor before it runs) before the emergency law."""
+    held_step: float = 2.5
+    """Spacing of the held commands' target speeds, m/s."""
     plans: int = 1
     """Admissible-looking plans to find: the best, then alternatives for the loop to
     check should the best fail its check. Lane plans are tried best first, so once
@@ -121,6 +126,8 @@ class MPCSettings:
             raise ValueError(f"MPC deadline must be ≥ 0, found {self.deadline} s")
         if self.max_iterations < 0:
             raise ValueError(f"MPC max_iterations must be ≥ 0, found {self.max_iterations}")
+        if not (self.held_step > 0 and math.isfinite(self.held_step)):
+            raise ValueError(f"MPC held_step must be positive, found {self.held_step}")
         if self.plans < 1:
             raise ValueError(f"MPC plans must be ≥ 1, found {self.plans}")
 
@@ -236,16 +243,41 @@ class MPCFallback(Fallback):
         )
         if not admissible:
             least = min(c.violation for c in candidates)
-            return self._emergency(
-                inp, f"no lane plan meets the constraints (least violation {least:.3g} m)",
-                start, iterations,
-            )  # fmt: skip
+            cause = f"no lane plan meets the constraints (least violation {least:.3g} m)"
+            if not s.held_commands:
+                return self._emergency(inp, cause, start, iterations)
+            held = self._held(lane, desired, start, iterations, cause)
+            return _with_alternatives(held[0], held[1:])  # the loop checks them in order
+        held = self._held(lane, desired, start, iterations) if s.held_commands else ()
         for c in admissible:
             key = (c.plan.final - c.plan.start, c.plan.change_at > 0)
             self._warm[key] = c.solution.speeds
         elapsed = time.perf_counter() - start
         results = [self._result(c, iterations, elapsed) for c in admissible]
-        return _with_alternatives(results[0], tuple(results[1:]))
+        return _with_alternatives(results[0], (*results[1:], *held))
+
+    def _held(
+        self, lane: int, desired: int, start: float, iterations: int, cause: str | None = None
+    ) -> tuple[FallbackResult, ...]:
+        """The simple plans behind the optimised ones: one command held, toward the lane
+        the mission wants first, then the current lane, then the others by distance;
+        in each, target speeds from the limit down to 0 (`held_step` apart). The OCP
+        models the tracking law's acceleration by a bound and not the fuel, so on a
+        tight budget a held command can pass the monitor's check where no plan does."""
+        road, step = self.mission.road, self.settings.held_step
+        lanes = sorted(range(road.lanes), key=lambda j: (j != desired, j != lane, abs(j - desired)))
+        top = min(road.speed_limit, self.config.bicycle.max_speed)
+        speeds = [top - i * step for i in range(int(top // step) + 1)]
+        if speeds[-1] > 0:
+            speeds.append(0.0)
+        elapsed = time.perf_counter() - start
+        return tuple(
+            FallbackResult(
+                Command(j, v), status="held", cause=cause, plan=CommandPlan.held(Command(j, v)),
+                iterations=iterations, elapsed=elapsed,
+            )
+            for j in lanes for v in speeds
+        )
 
     def _optimise(
         self, inp: MonitorInput, plan: LanePlan, desired: int, traffic: Traffic
@@ -333,8 +365,4 @@ class MPCFallback(Fallback):
 
 
 def _with_alternatives(best: FallbackResult, rest: tuple[FallbackResult, ...]) -> FallbackResult:
-    return FallbackResult(
-        best.command, plan=best.plan, predicted=best.predicted, cost=best.cost,
-        iterations=best.iterations, elapsed=best.elapsed, diagnostics=best.diagnostics,
-        alternatives=rest,
-    )  # fmt: skip
+    return dataclasses.replace(best, alternatives=rest)
