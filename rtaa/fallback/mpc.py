@@ -190,6 +190,7 @@ class MPCFallback(Fallback):
             s.max_iterations, hold=self.checked_steps - s.horizon,
         )  # fmt: skip
         self._warm: dict[tuple[int, bool], np.ndarray] = {}
+        self._held_by_lane: dict[int, tuple[FallbackResult, ...]] = {}
         # One solve now, so that the first real one does not pay for the solver's
         # first-call set-up against its deadline.
         idle = np.ones(self.problem.parameter_size)  # any finite problem (scale 1)
@@ -246,9 +247,11 @@ class MPCFallback(Fallback):
             cause = f"no lane plan meets the constraints (least violation {least:.3g} m)"
             if not s.held_commands:
                 return self._emergency(inp, cause, start, iterations)
-            held = self._held(lane, desired, start, iterations, cause)
-            return _with_alternatives(held[0], held[1:])  # the loop checks them in order
-        held = self._held(lane, desired, start, iterations) if s.held_commands else ()
+            held = self._held(lane, desired, cause)
+            first = dataclasses.replace(held[0], iterations=iterations,
+                                        elapsed=time.perf_counter() - start)
+            return _with_alternatives(first, held[1:])  # the loop checks them in order
+        held = self._held(lane, desired) if s.held_commands else ()
         for c in admissible:
             key = (c.plan.final - c.plan.start, c.plan.change_at > 0)
             self._warm[key] = c.solution.speeds
@@ -257,27 +260,34 @@ class MPCFallback(Fallback):
         return _with_alternatives(results[0], (*results[1:], *held))
 
     def _held(
-        self, lane: int, desired: int, start: float, iterations: int, cause: str | None = None
+        self, lane: int, desired: int, cause: str | None = None
     ) -> tuple[FallbackResult, ...]:
         """The simple plans behind the optimised ones: one command held, toward the lane
         the mission wants first, then the current lane, then the others by distance;
         in each, target speeds from the limit down to 0 (`held_step` apart). The OCP
         models the tracking law's acceleration by a bound and not the fuel, so on a
-        tight budget a held command can pass the monitor's check where no plan does."""
-        road, step = self.mission.road, self.settings.held_step
-        lanes = sorted(range(road.lanes), key=lambda j: (j != desired, j != lane, abs(j - desired)))
-        top = min(road.speed_limit, self.config.bicycle.max_speed)
-        speeds = [top - i * step for i in range(int(top // step) + 1)]
-        if speeds[-1] > 0:
-            speeds.append(0.0)
-        elapsed = time.perf_counter() - start
-        return tuple(
-            FallbackResult(
-                Command(j, v), status="held", cause=cause, plan=CommandPlan.held(Command(j, v)),
-                iterations=iterations, elapsed=elapsed,
-            )
-            for j in lanes for v in speeds
-        )
+        tight budget a held command can pass the monitor's check where no plan does.
+        Built once per mission and lane; `cause` (why no plan stands before them) is
+        set only on that rare path."""
+        road = self.mission.road
+        if not self._held_by_lane:
+            step = self.settings.held_step
+            top = min(road.speed_limit, self.config.bicycle.max_speed)
+            speeds = [top - i * step for i in range(int(top // step) + 1)]
+            if speeds[-1] > 0:
+                speeds.append(0.0)
+            for j in range(road.lanes):
+                self._held_by_lane[j] = tuple(
+                    FallbackResult(Command(j, v), status="held",
+                                   plan=CommandPlan.held(Command(j, v)))
+                    for v in speeds
+                )
+        order = sorted(range(road.lanes), key=lambda j: (j != desired, j != lane,
+                                                         abs(j - desired)))
+        held = tuple(r for j in order for r in self._held_by_lane[j])
+        if cause is not None:
+            held = tuple(dataclasses.replace(r, cause=cause) for r in held)
+        return held
 
     def _optimise(
         self, inp: MonitorInput, plan: LanePlan, desired: int, traffic: Traffic
