@@ -126,7 +126,10 @@ class NumpyReferenceMonitor:
                             float(s[1]), float(s[3]), gap, ttc, float(s[4]))
             state = self.admissibility.automaton.step(state, sample)
             if ended or self.admissibility.succeeded(state):
-                return None, successors  # the episode ends in success there
+                # The episode ends in success there: S_m is not judged after it (S_p,
+                # as in the compiled monitor, still is at every frame).
+                state = None
+                continue
             violation = self.admissibility.violation(state, sample, k)
             if violation is not None:
                 return violation, successors
