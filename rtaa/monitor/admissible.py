@@ -61,6 +61,7 @@ from rtaa.spec.predicates import GOAL_REACHED, VISITED, at_checkpoint, at_goal, 
 
 __all__ = [
     "APART",
+    "CHECKED_PREDICATES",
     "PLATFORM_PREDICATES",
     "SAFE_DISTANCE",
     "MissionAdmissibility",
@@ -68,6 +69,7 @@ __all__ = [
     "current_sample",
     "gap_limit",
     "mission_violation",
+    "platform_limits",
     "platform_values",
     "platform_violation",
     "predicted_sets",
@@ -92,6 +94,16 @@ def gap_limit(mission: Mission) -> float:
 SAFE_DISTANCE = "safe_distance"
 """The traffic model's own predicate (RSS's safe distance to a leader), checked last."""
 
+CHECKED_PREDICATES = (*PLATFORM_PREDICATES, SAFE_DISTANCE)
+"""Every S_p predicate a monitor checks, in report order (the kernel's codes 1..4)."""
+
+
+def platform_limits(mission: Mission) -> dict[str, float]:
+    """The limit of each of `CHECKED_PREDICATES`: value − limit < 0 is a violation."""
+    limits = mission.platform
+    return {"gap": gap_limit(mission), "ttc": limits.ttc, "road_margin": limits.road_margin,
+            SAFE_DISTANCE: 0.0}
+
 
 # --- S_p ------------------------------------------------------------------------
 
@@ -112,17 +124,17 @@ class PlatformValues:
     def margins(self, mission: Mission) -> Array:
         """value − limit per predicate (rows in `PLATFORM_PREDICATES` order, then the
         safe distance when checked), shape (3, K) or (4, K)."""
-        limits = mission.platform
-        rows = [self.gap - gap_limit(mission), self.ttc - limits.ttc,
-                self.road_margin - limits.road_margin]
+        limits = platform_limits(mission)
+        rows = [self.gap - limits["gap"], self.ttc - limits["ttc"],
+                self.road_margin - limits["road_margin"]]
         if self.safe_distance is not None:
-            rows.append(self.safe_distance)
+            rows.append(self.safe_distance - limits[SAFE_DISTANCE])
         return np.stack(rows)
 
     @staticmethod
     def predicates(rows: int) -> tuple[str, ...]:
         """The names of the first `rows` rows of `margins`."""
-        return (*PLATFORM_PREDICATES, SAFE_DISTANCE)[:rows]
+        return CHECKED_PREDICATES[:rows]
 
 
 def _interval_distance(point: Array, low: Array, high: Array) -> Array:

@@ -47,12 +47,7 @@ from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.state import MonitorInput, input_is_finite
-from rtaa.monitor.admissible import (
-    PLATFORM_PREDICATES,
-    SAFE_DISTANCE,
-    MissionAdmissibility,
-    gap_limit,
-)
+from rtaa.monitor.admissible import CHECKED_PREDICATES, MissionAdmissibility, platform_limits
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
@@ -189,10 +184,9 @@ class SuccessorSafeMonitor(_Guarded):
                 return violation, successors
         if not platform_k:
             return None, successors
-        predicate = (*PLATFORM_PREDICATES, SAFE_DISTANCE)[int(code) - 1]
-        limits = {"gap": gap_limit(self.mission), "ttc": self.mission.platform.ttc,
-                  "road_margin": self.mission.platform.road_margin, SAFE_DISTANCE: 0.0}
-        return Violation(predicate, "S_p", platform_k, value - limits[predicate]), successors
+        predicate = CHECKED_PREDICATES[int(code) - 1]
+        margin = value - platform_limits(self.mission)[predicate]
+        return Violation(predicate, "S_p", platform_k, margin), successors
 
     def _mission_check(
         self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
