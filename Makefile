@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow test-rss lint bench clean
+.PHONY: demo test test-slow test-rss test-ray lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,6 +25,11 @@ test-slow: $(STAMP)
 test-rss: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,rss]'
 	$(BIN)/python -m pytest -q -rs -m rss tests/test_rss.py
+
+# The Ray executor of `rtaa bench`: installs the optional extra first.
+test-ray: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,ray]'
+	$(BIN)/python -m pytest -q -rs -m ray tests/test_bench_campaign.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

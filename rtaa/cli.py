@@ -1,4 +1,4 @@
-"""The `rtaa` command line: check, fmt, graph, run (and bench as it lands).
+"""The `rtaa` command line: check, fmt, graph, run and bench.
 
 Exit codes, for every command: 0 success (warnings allowed), 1 the input has
 errors (or, for ``fmt --check``, would be reformatted), 2 usage error, an
@@ -22,6 +22,7 @@ from typing import Annotated, Any
 
 import typer
 
+from rtaa.bench.cli import bench_app
 from rtaa.outputs import (
     environment_message,
     interrupted_message,
@@ -50,6 +51,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+
+
+app.add_typer(bench_app, name="bench")
 
 
 def _version(value: bool) -> None:

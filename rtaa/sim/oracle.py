@@ -53,7 +53,7 @@ from rtaa.sim.env import MissionEnv
 from rtaa.sim.responsibility import Party, nearest_vehicle, responsible, ttc_leader
 from rtaa.spec.automaton import MissionState
 
-__all__ = ["Finding", "OracleLabel", "label_command"]
+__all__ = ["Finding", "OracleLabel", "label_command", "mission_label"]
 
 
 @dataclass(frozen=True)
@@ -174,15 +174,19 @@ def _successor_findings(
 ) -> list[Finding]:
     """Why the clone's current state, successor k, lies outside S_p ∩ S_m (empty: inside)."""
     findings = _platform_findings(world, path, k, bool(info["crashed"]))
-    z = cast(MissionState, path[-1].mission_state)  # the env always carries its automaton state
-    mission = world.mission
-    found = mission_violation(mission, z, current_sample(mission, path[-1]), step=k)
-    if found is not None:
-        findings.append(Finding(found, None, None))
+    findings += _mission_findings(world, path, k)
     cause = str(info["cause"])
     if not findings and terminated and cause != "success":
         findings.append(_ended(cause, k))  # a failure the checks above did not name
     return findings
+
+
+def _mission_findings(world: MissionEnv, path: list[MonitorInput], k: int) -> list[Finding]:
+    """The S_m violation of the clone's current state, successor k (empty: in S_m)."""
+    z = cast(MissionState, path[-1].mission_state)  # the env always carries its automaton state
+    mission = world.mission
+    found = mission_violation(mission, z, current_sample(mission, path[-1]), step=k)
+    return [] if found is None else [Finding(found, None, None)]
 
 
 def _ended(cause: str, k: int) -> Finding:
@@ -229,3 +233,33 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
         if terminated or truncated:
             break  # success, a crash, the road's end: no successor after this one
     return _label(first, None, checked, h)
+
+
+def mission_label(
+    env: MissionEnv, command: Command, horizon: int | None = None
+) -> Violation | None:
+    """The first S_m violation of holding `command` for `horizon` decisions (default: the
+    mission's monitor horizon H) in a clone of the world; None: every real successor
+    k = 1..H is in S_m, and the episode did not fail for a mission cause on the way.
+
+    This is the oracle's *mission-inadmissible* label, S_p aside: the campaign's
+    detection metric (`rtaa.bench.metrics`) needs only it, and it skips the per-frame
+    S_p checks `label_command` makes. A crash or leaving the road ends the check (no
+    successor after it), as does success or the road's end.
+    """
+    h = env.mission.monitor.horizon if horizon is None else horizon
+    if h < 1:
+        raise ValueError(f"horizon must be ≥ 1, found {h}")
+    world = env.clone()
+    for k in range(1, h + 1):
+        _, _, terminated, truncated, info = world.step(command)
+        state = cast(MonitorInput, world.world_state())
+        found = _mission_findings(world, [state], k)
+        if found:
+            return found[0].violation
+        cause = str(info["cause"])
+        if terminated and cause not in ("success", "collision", "off-road"):
+            return _ended(cause, k).violation  # a mission failure between two successors
+        if terminated or truncated:
+            return None
+    return None

@@ -71,13 +71,21 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
     """Runs each command through the assurance `loop` and executes what it chose;
     ``info["assurance"]`` is the `AssuredStep`, ``info["decision"]`` its `Decision`."""
 
-    def __init__(self, env: gymnasium.Env[Any, Any], loop: AssuranceLoop) -> None:
+    def __init__(
+        self,
+        env: gymnasium.Env[Any, Any],
+        loop: AssuranceLoop,
+        on_decision: Callable[[Command, AssuredStep], None] | None = None,
+    ) -> None:
         gymnasium.utils.RecordConstructorArgs.__init__(
             self, monitor=loop.monitor.name, fallback=loop.fallback.name
         )
         gymnasium.ActionWrapper.__init__(self, env)
         self.loop = loop
         """The monitor and fallback, composed."""
+        self.on_decision = on_decision
+        """Called with the judged command and the loop's step at each decision, before
+        the world moves (a campaign's oracle labels the command there)."""
         self.last: AssuredStep | None = None
         """The loop's step at the last decision."""
 
@@ -97,6 +105,8 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         plan or the emergency law's command."""
         command = self.env.unwrapped.action_type.to_command(action)  # type: ignore[attr-defined]
         self.last = self.loop.step(_world_state(self.env), command)
+        if self.on_decision is not None:
+            self.on_decision(command, self.last)
         return self.last.executed
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
@@ -134,12 +144,18 @@ class RunSettings:
     fallback: str | None = None
     """A registered fallback's name (`rtaa.fallback.FALLBACKS`); None: the mission's
     ``fallback`` block (`Mission.fallback.kind`)."""
+    deadline: float | None = None
+    """The fallback's wall-clock deadline, s; None: the mission's (``fallback
+    { deadline }``); ``math.inf`` records solve times without enforcing one, so the
+    outcome does not depend on the machine's load (campaigns do this)."""
 
     def __post_init__(self) -> None:
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be ≥ 1, found {self.steps}")
         if self.horizon is not None and self.horizon < 1:
             raise ValueError(f"horizon must be ≥ 1, found {self.horizon}")
+        if self.deadline is not None and not self.deadline >= 0:
+            raise ValueError(f"deadline must be ≥ 0 s, found {self.deadline}")
 
 
 @dataclass(frozen=True)
@@ -204,16 +220,24 @@ class EpisodeResult:
 class Episode:
     """The wrapped world, its planner and its monitor for one run of a mission."""
 
-    def __init__(self, mission: Mission, settings: RunSettings, *, render: bool = False) -> None:
-        """Raises KeyError for an unknown schedule, monitor, fallback or planner name."""
+    def __init__(
+        self,
+        mission: Mission,
+        settings: RunSettings,
+        *,
+        render: bool = False,
+        on_decision: Callable[[Command, AssuredStep], None] | None = None,
+    ) -> None:
+        """Raises KeyError for an unknown schedule, monitor, fallback or planner name;
+        `on_decision` is `MonitorShield.on_decision`."""
         self.mission = mission
         self.settings = settings
         self.world = MissionEnv(mission, render_mode="rgb_array" if render else None)
         env: gymnasium.Env[Any, Any] = self.world
         monitor = self._monitor()
-        self.loop = AssuranceLoop(monitor, self._fallback(monitor))
+        self.loop = AssuranceLoop(monitor, self._fallback(monitor), settings.deadline)
         """The monitor and the fallback, composed (Algorithm 1)."""
-        env = MonitorShield(env, self.loop)
+        env = MonitorShield(env, self.loop, on_decision)
         self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
         self.planner = PLANNERS[settings.planner](mission)
         self.limit = settings.steps if settings.steps is not None else default_decisions(mission)

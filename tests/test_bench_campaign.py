@@ -1,0 +1,185 @@
+"""`rtaa bench`: the grid, executors giving the same records, kill and resume, bad input.
+
+The campaigns here run a small world (tests/data/short.mission: a 600 m road, six
+vehicles) in the real simulator with the real monitors; the full campaign is a
+bench (``rtaa bench``), not a test.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from rtaa.bench.campaign import ROLLOUTS, read_records, run_campaign, without_timing
+from rtaa.bench.executors import SerialExecutor, make_executor
+from rtaa.bench.grid import Campaign, CampaignError, RolloutKey, SpecSource, load_campaign
+from rtaa.bench.methods import METHODS
+from rtaa.bench.rollout import RolloutJob, run_rollout
+from rtaa.cli import app
+
+SHORT = str(Path(__file__).parent / "data" / "short.mission")
+SMALL = Campaign(specs=(SHORT,), seeds=(0, 1), methods=("none", "simplex", "rtaa"),
+                 densities=("nominal",), horizons=())
+SMALL_ARGS = ["--specs", SHORT, "--seeds", "0-1", "--methods", "none,simplex,rtaa",
+              "--densities", "nominal", "--horizons", "none"]
+
+
+def _lines(records: list[dict]) -> list[str]:
+    return sorted(json.dumps(without_timing(r), sort_keys=True) for r in records)
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The small grid, run serially in this process (the reference)."""
+    out = tmp_path_factory.mktemp("serial")
+    run_campaign(SMALL, out, SerialExecutor())
+    return out
+
+
+def test_the_default_grid_is_the_papers_108_faulted_rollouts_per_method() -> None:
+    keys = Campaign().rollouts()
+    baseline = Counter(k.method for k in keys if k.schedule is not None and k.horizon is None)
+    assert baseline == dict.fromkeys(METHODS, 108)
+    ablation = Counter(k.horizon for k in keys if k.schedule is not None and k.horizon)
+    assert ablation == {1: 108, 2: 108, 6: 108, 8: 108}  # H = 4 is the baseline's own run
+    fault_free = Counter(k.horizon for k in keys if k.schedule is None)
+    assert fault_free == {1: 18, 2: 18, None: 18, 6: 18, 8: 18}
+    assert {k.method for k in keys if k.horizon or k.schedule is None} == {"rtaa"}
+    assert len({k.id for k in keys}) == len(keys)
+
+
+def test_a_campaign_file_sets_the_axes_and_the_command_line_overrides_it(tmp_path: Path) -> None:
+    spec = tmp_path / "short.mission"
+    spec.write_text(Path(SHORT).read_text())
+    path = tmp_path / "c.toml"
+    path.write_text('specs = ["short.mission"]\nseeds = [3, 4]\nmethods = ["none"]\n'
+                    'densities = ["dense"]\nhorizons = []\n')
+    campaign = load_campaign(path, seeds=(7,))
+    assert campaign.seeds == (7,) and campaign.densities == ("dense",)
+    keys = campaign.rollouts()
+    assert {(k.method, k.seed, k.density) for k in keys} == {("none", 7, "dense")}
+    assert {k.schedule for k in keys} == {"restricted_persistent", "checkpoint_partial"}
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('methods = ["none", "rtaaa"]', "unknown method 'rtaaa'"),
+        ('densities = ["thick"]', "unknown density 'thick'"),
+        ('colour = "red"', "unknown campaign setting(s) colour"),
+        ("seeds = [", "c.toml"),
+        ('traffic = "psychic"', "unknown traffic model 'psychic'"),
+    ],
+)
+def test_a_bad_campaign_file_is_an_error_that_says_what(tmp_path: Path, text: str,
+                                                         message: str) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(text + "\n")
+    with pytest.raises(CampaignError) as error:
+        load_campaign(path).rollouts()
+    assert message in str(error.value)
+
+
+def test_a_spec_with_errors_is_reported_as_rtaa_check_reports_it(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mission"
+    bad.write_text("mission m { road { lanes 0 } }\n")
+    with pytest.raises(CampaignError, match=r"bad\.mission:1:"):
+        Campaign(specs=(str(bad),), horizons=()).rollouts()
+
+
+def test_a_rollout_that_raises_is_recorded_with_its_error() -> None:
+    source = SpecSource(SHORT, Path(SHORT).read_text())
+    key = RolloutKey("rtaa", SHORT, "no_such_schedule", "nominal", 0, None)
+    record = run_rollout(RolloutJob(key, source, "rss", (0.0, 0.0)))
+    assert "no_such_schedule" in record["error"] and record["id"] == key.id
+
+
+def test_records_are_the_same_serially_and_in_a_process_pool(serial: Path, tmp_path: Path) -> None:
+    pool = make_executor("process", 2)
+    with pool:
+        run_campaign(SMALL, tmp_path, pool)
+    reference = read_records(serial / ROLLOUTS)
+    assert len(reference) == len(SMALL.rollouts()) == 12
+    assert _lines(read_records(tmp_path / ROLLOUTS)) == _lines(reference)
+    assert all(r["error"] is None for r in reference)
+
+
+def test_simplex_never_detects_and_the_labels_are_only_the_needed_ones(serial: Path) -> None:
+    records = read_records(serial / ROLLOUTS)
+    assert all(not r["detection"]["detected"] for r in records if r["method"] != "rtaa")
+    for r in records:  # labels only faulty commands, at most one per fault-active step
+        assert r["labels"] <= r["fault_steps"]
+
+
+def test_a_killed_campaign_resumes_with_every_rollout_once(serial: Path, tmp_path: Path) -> None:
+    command = [sys.executable, "-m", "rtaa.cli", "bench", *SMALL_ARGS, "--executor", "serial",
+               "-q", "--out", str(tmp_path)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    path = tmp_path / ROLLOUTS
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if path.exists() and path.read_bytes().count(b"\n") >= 3:
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, "the campaign ended before it could be killed"
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    done = len(read_records(path))
+    assert 3 <= done < 12
+    with path.open("ab") as file:  # as if the kill had torn a line
+        file.write(b'{"id": "torn')
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert f"{12 - done} run now, {done} resumed" in result.stdout
+    records = read_records(path)
+    assert Counter(r["id"] for r in records) == dict.fromkeys((k.id for k in SMALL.rollouts()), 1)
+    assert _lines(records) == _lines(read_records(serial / ROLLOUTS))
+
+
+def test_a_results_directory_of_other_settings_is_refused(serial: Path, tmp_path: Path) -> None:
+    (tmp_path / "campaign.json").write_text((serial / "campaign.json").read_text())
+    other = Campaign(specs=SMALL.specs, seeds=(0,), methods=("none",), densities=("nominal",),
+                     horizons=(), traffic="nominal")
+    with pytest.raises(CampaignError, match="traffic 'rss', not 'nominal'"):
+        run_campaign(other, tmp_path, SerialExecutor())
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--methods", "none,bogus"], "unknown method 'bogus'"),
+        (["--seeds", "a-b"], "--seeds takes integers"),
+        (["--executor", "cloud"], "unknown executor 'cloud'"),
+        (["--jobs", "0"], "--jobs must be at least 1"),
+        (["--specs", "missing.mission"], "cannot read missing.mission"),
+    ],
+)
+def test_bad_options_exit_2_with_a_message(args: list[str], message: str) -> None:
+    result = CliRunner().invoke(app, ["bench", *args, "-q"])
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+
+
+def test_report_of_a_directory_without_results_exits_2(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["bench", "report", str(tmp_path)])
+    assert result.exit_code == 2 and "not found" in result.output
+
+
+@pytest.mark.ray
+def test_records_are_the_same_on_a_local_ray_cluster(serial: Path, tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason="Ray not installed (pip install 'rtaa[ray]')")
+    pool = make_executor("ray", 2)
+    try:
+        run_campaign(SMALL, tmp_path, pool)
+    finally:
+        pool.shutdown()
+    assert _lines(read_records(tmp_path / ROLLOUTS)) == _lines(read_records(serial / ROLLOUTS))
