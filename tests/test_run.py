@@ -108,7 +108,8 @@ def test_run_prints_the_failure_cause_and_the_counts(tmp_path):
         "adjacent_early [faults restricted_persistent, seed 0, monitor none, fallback conservative]"
     )
     assert "FAILED (restricted entry)" in verdict
-    assert "rejections 0, fallbacks 0, emergencies 0" in verdict and "detections 0" in verdict
+    assert "rejections 0, fallbacks 0, emergencies 0" in verdict
+    assert "fault-active rejections 0" in verdict
     assert "fault-active steps " in verdict and "fault-active steps 0" not in verdict
 
 
@@ -194,7 +195,7 @@ def test_detection_counts_rejections_while_a_fault_is_active_only():
         ),
         cause="restricted entry",
     )
-    assert (result.rejections, result.fallbacks, result.fault_steps, result.detections) == (
+    assert (result.rejections, result.fallbacks, result.fault_steps, result.fault_rejections) == (
         3, 3, 3, 2,
     )  # fmt: skip
     assert result.verdict().startswith("FAILED (restricted entry) after 4 steps")

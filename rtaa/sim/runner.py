@@ -198,8 +198,9 @@ class EpisodeResult:
         return sum(bool(r.faults) for r in self.records)
 
     @property
-    def detections(self) -> int:
-        """Rejections while a fault was active."""
+    def fault_rejections(self) -> int:
+        """Rejections while a fault was active, for any reason (not the campaign's
+        detection metric, which asks the oracle: `rtaa.bench.metrics`)."""
         return sum(r.rejected and bool(r.faults) for r in self.records)
 
     def verdict(self) -> str:
@@ -213,7 +214,7 @@ class EpisodeResult:
         return (
             f"{outcome}; rejections {self.rejections}, fallbacks {self.fallbacks}, "
             f"emergencies {self.emergencies}, fault-active steps {self.fault_steps}, "
-            f"detections {self.detections}"
+            f"fault-active rejections {self.fault_rejections}"
         )
 
 

@@ -21,6 +21,7 @@ from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.kinematics import Vehicle
 
 from rtaa.model.vehicle import frames_per_period
+from rtaa.sim.road import MissionRoad
 from rtaa.spec.mission import Mission
 
 __all__ = [
@@ -86,7 +87,8 @@ def highway_config(mission: Mission) -> dict[str, Any]:
 
 
 def build_road(config: dict[str, Any], np_random: np.random.Generator) -> Road:
-    """A straight road of ``lanes_count`` lanes, ``lane_width`` wide, from x = 0 to ``road_length``.
+    """A straight road of ``lanes_count`` lanes, ``lane_width`` wide, from x = 0 to ``road_length``
+    (a `MissionRoad`: highway-env's `Road`, faster, with the same results).
 
     Lane i is centred at y = i × lane_width (lane 0 leftmost), as in `Mission`.
     """
@@ -108,7 +110,7 @@ def build_road(config: dict[str, Any], np_random: np.random.Generator) -> Road:
                 speed_limit=limit,
             ),
         )
-    return Road(network=network, np_random=np_random, record_history=False)
+    return MissionRoad(network=network, np_random=np_random, record_history=False)
 
 
 def place_ego(road: Road, config: dict[str, Any]) -> ControlledVehicle:
