@@ -238,6 +238,10 @@ def test_empty_input_is_a_clear_value_error(tmp_path):
     del incomplete["fallbacks"]
     with pytest.raises(ReportError, match=f"{incomplete['id']}.*fallbacks"):
         build_report([incomplete], tmp_path)
+    untimed = record()
+    del untimed["timing"]["oracle_s"]
+    with pytest.raises(ReportError, match=r"timing\.oracle_s"):
+        build_report([untimed], tmp_path)
 
 
 TABLES = ("baseline", "horizon", "frr", "failures", "timing")

@@ -65,6 +65,9 @@ DESCRIBED = ("id", "method", "schedule", "ablation", "error")
 MEASURED = ("success", "cause", "steps", "restricted", "platform_violation", "rejections",
             "fallbacks", "detection", "frr", "timing")
 
+NESTED = {"timing": ("wall_s", "sim_s", "monitor_s", "fallback_s", "oracle_s"),
+          "detection": ("eligible", "detected", "late"), "frr": ("admissible", "rejected")}
+
 
 class ReportError(ValueError):
     """Raised when records cannot make a report: none, a corrupt ``rollouts.jsonl``,
@@ -122,6 +125,10 @@ def check_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     for record in out:
         needed = DESCRIBED + (MEASURED if record.get("error") is None else ())
         missing = [key for key in needed if key not in record]
+        if not missing and record.get("error") is None:
+            missing = [f"{part}.{key}" for part, keys in NESTED.items()
+                       if isinstance(record[part], dict) for key in keys
+                       if key not in record[part]]
         if missing:
             raise ReportError(f"the record {record.get('id', '(no id)')!r} has no "
                               f"{', '.join(missing)}")
