@@ -19,10 +19,12 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from rtaa.bench.campaign import ROLLOUTS, read_records, run_campaign, without_timing
+from rtaa.bench.campaign import ROLLOUTS, run_campaign, without_timing
 from rtaa.bench.executors import SerialExecutor, make_executor
 from rtaa.bench.grid import Campaign, CampaignError, RolloutKey, SpecSource, load_campaign
 from rtaa.bench.methods import METHODS
+from rtaa.bench.records import load_records
+from rtaa.bench.report import build_report
 from rtaa.bench.rollout import RolloutJob, run_rollout
 from rtaa.cli import app
 
@@ -33,8 +35,19 @@ SMALL_ARGS = ["--specs", SHORT, "--seeds", "0-1", "--methods", "none,simplex,rta
               "--densities", "nominal", "--horizons", "none"]
 
 
+TIMED = {"Runtime/step (ms)", "Cost (ms/step)"}
+"""Table columns of wall-clock times: the only cells two runs of a grid differ in."""
+
+
 def _lines(records: list[dict]) -> list[str]:
     return sorted(json.dumps(without_timing(r), sort_keys=True) for r in records)
+
+
+def _tables(records: list[dict], out: Path) -> dict[str, list]:
+    """The report's tables, minus the timing table and the timed columns."""
+    report = build_report(records, out)
+    return {name: [(c.name, table.column(c.name)) for c in table.columns if c.name not in TIMED]
+            for name, table in report.tables.items() if name != "timing"}
 
 
 @pytest.fixture(scope="module")
@@ -106,15 +119,15 @@ def test_a_rollout_that_raises_is_recorded_with_its_error() -> None:
 def test_records_are_the_same_serially_and_in_a_process_pool(serial: Path, tmp_path: Path) -> None:
     pool = make_executor("process", 2)
     with pool:
-        run_campaign(SMALL, tmp_path, pool)
-    reference = read_records(serial / ROLLOUTS)
+        run_campaign(SMALL, tmp_path, pool, window=4)
+    reference = load_records(serial / ROLLOUTS)
     assert len(reference) == len(SMALL.rollouts()) == 12
-    assert _lines(read_records(tmp_path / ROLLOUTS)) == _lines(reference)
+    assert _lines(load_records(tmp_path / ROLLOUTS)) == _lines(reference)
     assert all(r["error"] is None for r in reference)
 
 
 def test_simplex_never_detects_and_the_labels_are_only_the_needed_ones(serial: Path) -> None:
-    records = read_records(serial / ROLLOUTS)
+    records = load_records(serial / ROLLOUTS)
     assert all(not r["detection"]["detected"] for r in records if r["method"] != "rtaa")
     for r in records:  # labels only faulty commands, at most one per fault-active step
         assert r["labels"] <= r["fault_steps"]
@@ -133,16 +146,19 @@ def test_a_killed_campaign_resumes_with_every_rollout_once(serial: Path, tmp_pat
     assert process.poll() is None, "the campaign ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
-    done = len(read_records(path))
+    done = len(load_records(path))
     assert 3 <= done < 12
     with path.open("ab") as file:  # as if the kill had torn a line
         file.write(b'{"id": "torn')
     result = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert f"{12 - done} run now, {done} resumed" in result.stdout
-    records = read_records(path)
+    records = load_records(path)
     assert Counter(r["id"] for r in records) == dict.fromkeys((k.id for k in SMALL.rollouts()), 1)
-    assert _lines(records) == _lines(read_records(serial / ROLLOUTS))
+    reference = load_records(serial / ROLLOUTS)
+    assert _lines(records) == _lines(reference)
+    assert _tables(records, tmp_path / "a") == _tables(reference, tmp_path / "b")
+    assert (tmp_path / "baseline.md").exists() and (tmp_path / "baseline.png").exists()
 
 
 def test_a_results_directory_of_other_settings_is_refused(serial: Path, tmp_path: Path) -> None:
@@ -179,7 +195,7 @@ def test_records_are_the_same_on_a_local_ray_cluster(serial: Path, tmp_path: Pat
     pytest.importorskip("ray", reason="Ray not installed (pip install 'rtaa[ray]')")
     pool = make_executor("ray", 2)
     try:
-        run_campaign(SMALL, tmp_path, pool)
+        run_campaign(SMALL, tmp_path, pool, window=4)
     finally:
         pool.shutdown()
-    assert _lines(read_records(tmp_path / ROLLOUTS)) == _lines(read_records(serial / ROLLOUTS))
+    assert _lines(load_records(tmp_path / ROLLOUTS)) == _lines(load_records(serial / ROLLOUTS))

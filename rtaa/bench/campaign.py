@@ -3,8 +3,9 @@
 The directory holds ``campaign.json`` (the campaign's settings, written
 first) and ``rollouts.jsonl`` (one record a line, written, flushed and synced
 to disk as each rollout ends, in the order they end). Rerun with the same
-settings, a campaign reads the records already there, drops a torn last line
-(a writer killed mid-line), and runs only the rollouts that have no record:
+settings, a campaign reads the records already there as the report does
+(`rtaa.bench.records.load_records`), cuts off a torn last line (a writer
+killed mid-line), and runs only the rollouts that have no record:
 nothing is lost or counted twice. Settings that would change what a record
 means (the traffic model, the fault onset, a spec's text) cannot be mixed in
 one directory: the rerun refuses and says which differs.
@@ -19,15 +20,18 @@ import dataclasses
 import json
 import os
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from rtaa.bench.grid import Campaign, CampaignError, RolloutKey, SpecSource
+from rtaa.bench.records import ReportError, load_records
 from rtaa.bench.rollout import TIMING, RolloutJob, run_rollout
 
-__all__ = ["ROLLOUTS", "SETTINGS", "CampaignRun", "read_records", "run_campaign", "without_timing"]
+__all__ = [
+    "ROLLOUTS", "SETTINGS", "CampaignRun", "resume_records", "run_campaign", "without_timing",
+]
 
 ROLLOUTS = "rollouts.jsonl"
 SETTINGS = "campaign.json"
@@ -40,31 +44,19 @@ def without_timing(record: Record) -> Record:
     return {k: v for k, v in record.items() if k != TIMING}
 
 
-def read_records(path: Path, *, repair: bool = False) -> list[Record]:
-    """The records of a ``rollouts.jsonl``; a torn last line is skipped (and cut off
-    the file when `repair`). A torn line anywhere else is an error: the file was
-    edited, not killed."""
+def resume_records(path: Path) -> list[Record]:
+    """The complete records of a ``rollouts.jsonl`` (`rtaa.bench.records.load_records`),
+    with a torn last line cut off the file so the next append starts a fresh line."""
     if not path.exists():
         return []
-    raw = path.read_bytes()
-    lines = raw.split(b"\n")
-    records: list[Record] = []
-    good = 0  # bytes of whole lines
-    for i, line in enumerate(lines):
-        if not line.strip():
-            good += len(line) + 1
-            continue
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
-            if i < len(lines) - 1:
-                raise CampaignError(f"{path}:{i + 1}: not a JSON record") from None
-            break  # the last line, torn by a kill
-        good += len(line) + 1
-    if repair and good < len(raw):
+    try:
+        records = load_records(path)
+    except ReportError as error:
+        raise CampaignError(str(error)) from None
+    if records.truncated:
         with path.open("r+b") as file:
-            file.truncate(min(good, len(raw)))
-    return records
+            file.truncate(records.complete_bytes)
+    return list(records)
 
 
 @dataclass
@@ -122,8 +114,13 @@ def run_campaign(
     *,
     on_start: Callable[[int, list[Record]], None] | None = None,
     on_record: Callable[[Record], None] | None = None,
+    window: int = 1,
 ) -> CampaignRun:
     """Run every rollout of `campaign` without a record in `out` on `executor`.
+
+    At most `window` rollouts are submitted at a time (twice the workers keeps a
+    pool busy): a record reaches the disk as soon as its rollout ends, and a
+    killed run loses only the rollouts that were running.
 
     `on_start(pending, done)` is called once the grid is known, `on_record` after
     each new record is on disk.
@@ -133,29 +130,39 @@ def run_campaign(
     out.mkdir(parents=True, exist_ok=True)
     _check_settings(out, _settings(campaign, sources))
     path = out / ROLLOUTS
-    on_disk = {r["id"]: r for r in read_records(path, repair=True)}
+    on_disk = {r["id"]: r for r in resume_records(path)}
     by_spec = {s.path: s for s in sources}
     pending = [k for k in keys if k.id not in on_disk]
     if on_start is not None:
         on_start(len(pending), [on_disk[k.id] for k in keys if k.id in on_disk])
     new: dict[str, Record] = {}
+    lost: list[str] = []
+    queue = iter(pending)
+    running: dict[Future[Record], RolloutKey] = {}
+
+    def submit() -> None:
+        key = next(queue, None)
+        if key is not None:
+            job = RolloutJob(key, by_spec[key.spec], campaign.traffic, campaign.onset)
+            running[executor.submit(run_rollout, job)] = key
+
     with path.open("a", encoding="utf-8", newline="\n") as file:
-        futures: dict[Future[Record], RolloutKey] = {
-            executor.submit(run_rollout, RolloutJob(k, by_spec[k.spec], campaign.traffic,
-                                                    campaign.onset)): k
-            for k in pending
-        }
-        lost: list[str] = []
-        for future in as_completed(futures):
-            try:
-                record = future.result()  # run_rollout itself never raises
-            except Exception as error:  # the executor's: a worker died, a cluster went away
-                lost.append(f"{futures[future].id} ({type(error).__name__}: {error})")
-                continue
-            _append(file, record)
-            new[record["id"]] = record
-            if on_record is not None:
-                on_record(record)
+        for _ in range(max(window, 1)):  # a bounded window: each record is on disk soon
+            submit()
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                key = running.pop(future)
+                submit()
+                try:
+                    record = future.result()  # run_rollout itself never raises
+                except Exception as error:  # the executor's: a worker died, a cluster left
+                    lost.append(f"{key.id} ({type(error).__name__}: {error})")
+                    continue
+                _append(file, record)
+                new[record["id"]] = record
+                if on_record is not None:
+                    on_record(record)
     if lost:
         raise CampaignError(f"{len(lost)} rollout(s) lost to the executor, first {lost[0]}; "
                             "rerun the same command to run them")

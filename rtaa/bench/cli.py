@@ -128,7 +128,8 @@ def bench(
         _fail(str(error))
     started = time.perf_counter()
     try:
-        run = _run_with_progress(campaign, out, pool, len(keys), quiet)
+        window = 1 if executor == "serial" else 2 * workers
+        run = _run_with_progress(campaign, out, pool, len(keys), quiet, window)
     finally:  # an interrupt or an error: drop the queued rollouts, keep what is on disk
         pool.shutdown(wait=False, cancel_futures=True)
     wall = time.perf_counter() - started
@@ -140,7 +141,9 @@ def bench(
     _report(out, run.records, quiet)
 
 
-def _run_with_progress(campaign: Any, out: Path, pool: Any, total: int, quiet: bool) -> Any:
+def _run_with_progress(
+    campaign: Any, out: Path, pool: Any, total: int, quiet: bool, window: int
+) -> Any:
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -174,7 +177,8 @@ def _run_with_progress(campaign: Any, out: Path, pool: Any, total: int, quiet: b
             bar.update(task, advance=1, rates=rates())
 
         try:
-            return run_campaign(campaign, out, pool, on_start=on_start, on_record=on_record)
+            return run_campaign(campaign, out, pool, on_start=on_start, on_record=on_record,
+                                window=window)
         except CampaignError as error:
             _fail(str(error))
         except KeyboardInterrupt:
@@ -203,6 +207,8 @@ def _report(out: Path, records: list[dict[str, Any]], quiet: bool) -> None:
         build_report(records, out)
     except ValueError as error:
         _fail(f"cannot build the report: {error}")
+    except OSError as error:
+        _fail(f"cannot write the report into {out}: {error.strerror or error}")
     if not quiet:
         typer.echo(f"tables and figures in {out} (summary: {out / 'summary.md'})")
 
@@ -214,15 +220,15 @@ def report(
 ) -> None:
     """Rebuild the tables and figures of a results directory from its rollouts.jsonl,
     without running anything."""
-    from rtaa.bench.campaign import ROLLOUTS, read_records
-    from rtaa.bench.grid import CampaignError
+    from rtaa.bench.campaign import ROLLOUTS
+    from rtaa.bench.records import ReportError, load_records
 
     path = directory / ROLLOUTS
     if not path.is_file():
         _fail(f"{path} not found: is {directory} a results directory of `rtaa bench`?")
     try:
-        records = read_records(path)
-    except CampaignError as error:
+        records = load_records(path)
+    except ReportError as error:
         _fail(str(error))
     if not records:
         _fail(f"{path} holds no rollout yet")

@@ -177,6 +177,9 @@ class Campaign:
         problems += [f"the seed {s} is negative" for s in self.seeds if s < 0]
         if self.horizons and self.ablation not in METHODS:
             problems.append(_unknown_method(self.ablation))
+        stems = [Path(p).stem for p in self.specs]
+        problems += [f"two specs are named {stem!r}: a rollout is named by its spec's file name"
+                     for stem in sorted({s for s in stems if stems.count(s) > 1})]
         if not 0 <= self.onset[0] <= self.onset[1]:
             problems.append(f"onset must be 0 ≤ lo ≤ hi, found {self.onset}")
         if problems:
