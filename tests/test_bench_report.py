@@ -44,7 +44,7 @@ def record(**fields: Any) -> dict[str, Any]:
                       "first_detection": 5, "late": False},
         "frr": None, "error": None,
         "timing": {"wall_s": 2.0, "sim_s": 1.5, "monitor_s": 0.1, "fallback_s": 0.3,
-                   "oracle_s": 0.1},
+                   "oracle_s": 0.1, "cpu_s": 0.9},
     }
     if fields.get("schedule", "x") is None:  # fault-free: FRR instead of detection
         out.update(detection=None, frr={"admissible": 100, "rejected": 0}, fault_type=None,

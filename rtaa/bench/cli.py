@@ -194,10 +194,10 @@ def _time_split(records: list[dict[str, Any]]) -> str:
     for t in timed:
         parts.update({k: v for k, v in t.items()})
     n = max(len(timed), 1)
-    return ("time per rollout (mean of {}): {:.2f} s = simulation {:.2f} + monitor {:.3f} + "
-            "fallback {:.3f} + oracle {:.2f}").format(
+    return ("time per rollout (mean of {}): {:.2f} s wall = simulation {:.2f} + monitor {:.3f} + "
+            "fallback {:.3f} + oracle {:.2f}; {:.2f} s of CPU").format(
                 len(timed), parts["wall_s"] / n, parts["sim_s"] / n, parts["monitor_s"] / n,
-                parts["fallback_s"] / n, parts["oracle_s"] / n)
+                parts["fallback_s"] / n, parts["oracle_s"] / n, parts["cpu_s"] / n)
 
 
 def _report(out: Path, records: list[dict[str, Any]], quiet: bool) -> None:

@@ -65,7 +65,7 @@ DESCRIBED = ("id", "method", "schedule", "ablation", "error")
 MEASURED = ("success", "cause", "steps", "restricted", "platform_violation", "rejections",
             "fallbacks", "detection", "frr", "timing")
 
-NESTED = {"timing": ("wall_s", "sim_s", "monitor_s", "fallback_s", "oracle_s"),
+NESTED = {"timing": ("wall_s", "sim_s", "monitor_s", "fallback_s", "oracle_s", "cpu_s"),
           "detection": ("eligible", "detected", "late"), "frr": ("admissible", "rejected")}
 
 

@@ -70,7 +70,7 @@ Record = dict[str, Any]
 WILSON = "Wilson 95 % interval, printed value [low, high]"
 T = "Student-t 95 % interval of the mean, printed mean ± half-width (zero width when n = 1 " \
     "or all values are equal)"
-TIMES = ("wall_s", "sim_s", "monitor_s", "fallback_s", "oracle_s")
+TIMES = ("wall_s", "sim_s", "monitor_s", "fallback_s", "oracle_s", "cpu_s")
 AXES = ("method", "spec", "fault_type", "duration", "density", "seed", "horizon")
 """The grid's axes the summary lists the values of."""
 
@@ -287,7 +287,8 @@ def timing_table(records: list[Record]) -> Table:
                  "oracle, and the errored rollouts.", columns, tuple(rows), (
                      "n: every rollout of the method (baseline, ablation, fault-free) "
                      "without error; Errors: its rollouts recorded with an error.",
-                     f"Wall … Oracle: {T}.",
+                     f"Wall … Cpu: {T}. Cpu is the worker's CPU time, which a loaded "
+                     "machine does not inflate (the others are wall-clock).",
                      f"Total rollout time {total:.1f} s (a sum over rollouts, errored ones "
                      "included; with several jobs the campaign took less)."))
 

@@ -20,7 +20,8 @@ road, or a decision state outside an S_p limit, measured exactly),
 ``deadline_misses``, ``labels`` (oracle calls), ``detection`` (faulted runs:
 `rtaa.bench.metrics.Detection`), ``frr`` (fault-free runs:
 `rtaa.bench.metrics.FalseRejections`), ``error``, and ``timing`` (wall-clock
-seconds: ``wall_s``, ``sim_s``, ``monitor_s``, ``fallback_s``, ``oracle_s``; the
+seconds: ``wall_s``, ``sim_s``, ``monitor_s``, ``fallback_s``, ``oracle_s``; and
+``cpu_s``, the worker's CPU seconds, which a loaded machine does not inflate; the
 only part of a record that differs between two runs of it).
 """
 
@@ -162,7 +163,7 @@ def _describe(job: RolloutJob, method: Method, mission: Mission | None) -> dict[
 
 def run_rollout(job: RolloutJob) -> dict[str, Any]:
     """The record of one rollout (never raises; a failure is the record's ``error``)."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     key = job.key
     method = lookup_method(key.method)
     mission: Mission | None = None
@@ -170,6 +171,7 @@ def run_rollout(job: RolloutJob) -> dict[str, Any]:
         mission = with_density(job.source.mission(), key.density)
         record = _describe(job, method, mission)
         record.update(_run(job, method, mission, start))
+        record[TIMING]["cpu_s"] = time.process_time() - cpu
         return record
     except Exception as error:  # recorded; the campaign goes on
         record = _describe(job, method, mission)
