@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/rtaa check specs/adjacent_early.mission --summary
+	$(BIN)/rtaa run specs/adjacent_early.mission --faults checkpoint_persistent --monitor rtaa -q
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2
