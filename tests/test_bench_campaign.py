@@ -7,6 +7,7 @@ bench (``rtaa bench``), not a test.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -199,3 +200,12 @@ def test_records_are_the_same_on_a_local_ray_cluster(serial: Path, tmp_path: Pat
     finally:
         pool.shutdown()
     assert _lines(load_records(tmp_path / ROLLOUTS)) == _lines(load_records(serial / ROLLOUTS))
+
+
+def test_the_planner_axis_names_its_rollouts_and_refuses_an_unknown_planner() -> None:
+    keys = dataclasses.replace(SMALL, planners=("rule",)).rollouts()
+    assert all(not k.id.startswith("planner=") for k in keys)
+    with pytest.raises(CampaignError, match="unknown planner 'oracle'"):
+        dataclasses.replace(SMALL, planners=("oracle",))
+    key = dataclasses.replace(keys[0], planner="dqn")
+    assert key.id == f"planner=dqn/{keys[0].id}"

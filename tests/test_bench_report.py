@@ -348,3 +348,14 @@ def test_estimate_column_cells_must_be_estimates():
 
     with pytest.raises(ValueError, match="not an estimate column"):
         Table("t", "T", (Column("x"),), ((Estimate(1.0, 1.0, 1.0, 1, "t"),),))
+
+
+def test_baseline_rows_name_the_planner_when_a_campaign_has_several():
+    rows = [record(method="none", planner="rule", success=False),
+            record(method="none", planner="dqn", success=True),
+            record(method="rtaa", planner="dqn", success=True)]
+    table = baseline_table(rows)
+    assert table.column("Method") == ["rule planner: NONE", "dqn planner: NONE",
+                                      "dqn planner: RTAA"]
+    assert [e.value for e in table.column("Success")] == [0.0, 1.0, 1.0]
+    assert baseline_table(rows[:1]).column("Method") == ["NONE"]  # one planner: no prefix

@@ -85,6 +85,9 @@ def bench(
     traffic: Annotated[str | None, typer.Option(
         "--traffic", help="Traffic model of the predicting monitors (default rss).",
         show_default=False)] = None,
+    planners: Annotated[str | None, typer.Option(
+        "--planners", "--planner", help="Command sources, registered planners (default rule).",
+        show_default=False)] = None,
     out: Annotated[Path, typer.Option(
         "--out", help="Results directory (rerun the same command to resume a killed run).")
     ] = Path("results/bench"),
@@ -113,7 +116,7 @@ def bench(
     overrides: dict[str, Any] = {
         "specs": _names(specs), "seeds": _ints(seeds, "--seeds"), "methods": _names(methods),
         "densities": _names(densities), "horizons": h, "faults": _names(faults),
-        "durations": _names(durations), "traffic": traffic,
+        "durations": _names(durations), "traffic": traffic, "planners": _names(planners),
     }
     try:
         campaign: Campaign = (load_campaign(campaign_file, **overrides) if campaign_file

@@ -106,13 +106,19 @@ class RolloutKey:
     """The episode seed (traffic, fault onset)."""
     horizon: int | None
     """H for the predicting monitor; None: the spec's own."""
+    planner: str = "rule"
+    """The registered planner issuing the commands (`rtaa.sim.planner.PLANNERS`)."""
 
     @property
     def id(self) -> str:
-        """A unique, readable name: the record's key in ``rollouts.jsonl``."""
+        """A unique, readable name: the record's key in ``rollouts.jsonl`` (the planner
+        named only when it is not the rule planner)."""
         h = "H=spec" if self.horizon is None else f"H={self.horizon}"
-        return "/".join((self.method, Path(self.spec).stem, self.schedule or "fault-free",
-                         self.density, f"seed={self.seed}", h))
+        parts = [self.method, Path(self.spec).stem, self.schedule or "fault-free",
+                 self.density, f"seed={self.seed}", h]
+        if self.planner != "rule":
+            parts.insert(0, f"planner={self.planner}")
+        return "/".join(parts)
 
 
 def schedule_class(schedule: FaultSchedule) -> tuple[str, str]:
@@ -159,6 +165,8 @@ class Campaign:
     """H of the horizon ablation and the false-rejection runs (empty: neither runs)."""
     ablation: str = "rtaa"
     """The method the horizon ablation and the false-rejection runs use."""
+    planners: tuple[str, ...] = ("rule",)
+    """The command sources (`rtaa.sim.planner.PLANNERS`): every rollout runs once per planner."""
     traffic: str = DEFAULT_TRAFFIC
     """Traffic model of the predicting monitors (and their fallbacks)."""
     onset: tuple[float, float] = (0.0, 2.0)
@@ -175,6 +183,10 @@ class Campaign:
         problems += [f"unknown duration {d!r} (known: {', '.join(DURATIONS)})"
                      for d in self.durations if d not in DURATIONS]
         problems += [f"the seed {s} is negative" for s in self.seeds if s < 0]
+        from rtaa.sim.planner import PLANNERS  # the simulator's registry, read when needed
+
+        problems += [f"unknown planner {p!r} (known: {', '.join(sorted(PLANNERS))})"
+                     for p in self.planners if p not in PLANNERS]
         if self.horizons and self.ablation not in METHODS:
             problems.append(_unknown_method(self.ablation))
         stems = [Path(p).stem for p in self.specs]
@@ -205,16 +217,17 @@ class Campaign:
             faulted = [s.name for s in mission.schedules
                        if schedule_class(s)[0] in self.faults
                        and schedule_class(s)[1] in self.durations]
-            cells = [(d, s) for d in self.densities for s in self.seeds]
-            keys += [RolloutKey(m, source.path, sched, d, s, None)
-                     for m in self.methods for sched in faulted for d, s in cells]
+            cells = [(d, s, p) for p in self.planners for d in self.densities
+                     for s in self.seeds]
+            keys += [RolloutKey(m, source.path, sched, d, s, None, p)
+                     for m in self.methods for sched in faulted for d, s, p in cells]
             if not self.horizons:
                 continue
             horizons = [None if h == spec_h else h for h in self.horizons]
-            keys += [RolloutKey(self.ablation, source.path, sched, d, s, h)
-                     for h in horizons for sched in faulted for d, s in cells]
-            keys += [RolloutKey(self.ablation, source.path, None, d, s, h)
-                     for h in horizons for d, s in cells]
+            keys += [RolloutKey(self.ablation, source.path, sched, d, s, h, p)
+                     for h in horizons for sched in faulted for d, s, p in cells]
+            keys += [RolloutKey(self.ablation, source.path, None, d, s, h, p)
+                     for h in horizons for d, s, p in cells]
         return list(dict.fromkeys(keys))  # the ablation repeats the baseline's H
 
 

@@ -1,4 +1,4 @@
-"""The methods a campaign compares, by name: (planner, monitor, fallback, H) with a label.
+"""The methods a campaign compares, by name: (monitor, fallback, H) with a label.
 
 The seven are the method's paper's six configurations plus the successor-safe
 monitor with the MPC fallback:
@@ -17,7 +17,9 @@ The baselines run the paper's conservative fallback as their safety controller
 (Simplex's is a conservative one), never the MPC: only ``rtaa-mpc`` differs from
 ``rtaa`` in its fallback. A predicting monitor (``predicts``) uses the
 campaign's traffic model, which every record and table carries; H is the
-spec's unless a rollout overrides it.
+spec's unless a rollout overrides it. The command source (the planner) is an
+axis of the campaign (`rtaa.bench.grid.Campaign.planners`), not of the method:
+every method guards whichever planner the rollout runs.
 """
 
 from __future__ import annotations
@@ -43,8 +45,6 @@ class Method:
     """A registered fallback (built even when the monitor never rejects)."""
     predicts: bool
     """The monitor predicts H successors with a traffic model."""
-    planner: str = "rule"
-    """A registered planner: the command source."""
 
 
 METHODS: dict[str, Method] = {

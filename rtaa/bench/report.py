@@ -145,13 +145,19 @@ def baseline_table(records: list[Record]) -> Table:
     """The paper's baseline comparison: one row per method (`METHODS` order)."""
     chosen = [r for r in records
               if r["schedule"] is not None and not r["ablation"] and _ok(r)]
-    groups = _by(chosen, lambda r: r["method"])
+    groups = _by(chosen, lambda r: (r.get("planner", "rule"), r["method"]))
+    planners = sorted({planner for planner, _ in groups}, key=lambda p: (p != "rule", p))
     rows: list[tuple[Cell, ...]] = []
-    for method in _methods(chosen):
-        group = groups[method]
+    for planner, method in ((p, m) for p in planners for m in _methods(chosen)):
+        group = groups.get((planner, method))
+        if group is None:
+            continue
         found = detection(group)
         traffic = sorted({str(r["traffic"]) for r in group if r.get("traffic") is not None})
-        rows.append((_label(records, method), _kind(records, method),
+        label = _label(records, method)
+        if planners != ["rule"]:  # a command-source axis: name the planner in each row
+            label = f"{planner} planner: {label}"
+        rows.append((label, _kind(records, method),
                      ", ".join(traffic) or None, len(group), success(group), found.n, found,
                      restricted(group), fallbacks(group), ms_per_step(group)))
     errored = sum(r["schedule"] is not None and not r["ablation"] and not _ok(r)

@@ -142,7 +142,7 @@ def _describe(job: RolloutJob, method: Method, mission: Mission | None) -> dict[
         "method": method.name,
         "label": method.label,
         "kind": method.kind,
-        "planner": method.planner,
+        "planner": key.planner,
         "monitor": method.monitor,
         "fallback": method.fallback,
         "traffic": job.traffic if method.predicts else None,
@@ -186,7 +186,7 @@ def _run(job: RolloutJob, method: Method, mission: Mission, start: float) -> dic
     key = job.key
     settings = RunSettings(
         schedule=key.schedule, seed=key.seed, monitor=method.monitor, horizon=key.horizon,
-        planner=method.planner, activation_delay=job.onset if key.schedule else None,
+        planner=key.planner, activation_delay=job.onset if key.schedule else None,
         traffic=job.traffic if method.predicts else None, fallback=method.fallback,
         deadline=math.inf,
     )  # fmt: skip
