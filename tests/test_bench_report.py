@@ -359,3 +359,11 @@ def test_baseline_rows_name_the_planner_when_a_campaign_has_several():
                                       "dqn planner: RTAA"]
     assert [e.value for e in table.column("Success")] == [0.0, 1.0, 1.0]
     assert baseline_table(rows[:1]).column("Method") == ["NONE"]  # one planner: no prefix
+
+
+def test_fallback_time_per_call_divides_by_the_solves_of_rollouts_that_called_it():
+    rows = [record(fallback_calls=4, timing={**record()["timing"], "fallback_s": 0.008}),
+            record(fallback_calls=0, timing={**record()["timing"], "fallback_s": 0.0}),
+            record(fallback_calls=2, timing={**record()["timing"], "fallback_s": 0.008})]
+    found = timing_table(rows).column("Fallback/call (ms)")[0]
+    assert found.n == 2 and found.value == pytest.approx(3.0)  # (2 ms + 4 ms) / 2

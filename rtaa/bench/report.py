@@ -59,6 +59,7 @@ __all__ = [
     "frr_table",
     "horizon_table",
     "load_records",
+    "ms_per_fallback_call",
     "ms_per_step",
     "restricted",
     "success",
@@ -277,6 +278,20 @@ def failures_table(records: list[Record]) -> Table:
                      "(no oracle-inadmissible faulty command) counts as no detection."))
 
 
+def _fallback_calls(r: Record) -> int:
+    """The fallback solves of a rollout. Records written before ``fallback_calls``
+    existed: every rejection without a replacement (all but ORCA's) called the fallback."""
+    if "fallback_calls" in r:
+        return int(r["fallback_calls"])
+    return 0 if r["monitor"] == "orca" else int(r["rejections"])
+
+
+def ms_per_fallback_call(records: list[Record]) -> Estimate:
+    """The fallback's solve time per call, ms: the mean over rollouts that called it."""
+    return mean_interval([1e3 * float(r["timing"]["fallback_s"]) / _fallback_calls(r)
+                          for r in records if _fallback_calls(r) > 0])
+
+
 def timing_table(records: list[Record]) -> Table:
     """Seconds per rollout, split, and the errored rollouts, per method (all its rollouts)."""
     rows: list[tuple[Cell, ...]] = []
@@ -284,17 +299,21 @@ def timing_table(records: list[Record]) -> Table:
     for method in _methods(records):
         ok = [r for r in groups[method] if _ok(r)]
         rows.append((_label(records, method), len(ok), len(groups[method]) - len(ok),
-                     *[mean_interval([float(r["timing"][k]) for r in ok]) for k in TIMES]))
+                     *[mean_interval([float(r["timing"][k]) for r in ok]) for k in TIMES],
+                     ms_per_step(ok), ms_per_fallback_call(ok)))
     total = sum(float(r.get("timing", {}).get("wall_s", 0.0)) for r in records)
     columns = (Column("Method"), Column("n"), Column("Errors"),
                *[Column(f"{k.removesuffix('_s').capitalize()} (s)", digits=3, estimate=True)
-                 for k in TIMES])
+                 for k in TIMES],
+               Column("Monitor/step (ms)", digits=3, estimate=True),
+               Column("Fallback/call (ms)", digits=3, estimate=True))
     return Table("timing", "Time per rollout, split into simulation, monitor, fallback and "
                  "oracle, and the errored rollouts.", columns, tuple(rows), (
                      "n: every rollout of the method (baseline, ablation, fault-free) "
                      "without error; Errors: its rollouts recorded with an error.",
-                     f"Wall … Cpu: {T}. Cpu is the worker's CPU time, which a loaded "
-                     "machine does not inflate (the others are wall-clock).",
+                     f"Wall … Fallback/call: {T}. Cpu is the worker's CPU time, which a "
+                     "loaded machine does not inflate (the others are wall-clock); "
+                     "Fallback/call is over the rollouts that called the fallback.",
                      f"Total rollout time {total:.1f} s (a sum over rollouts, errored ones "
                      "included; with several jobs the campaign took less)."))
 

@@ -17,8 +17,8 @@ A record's fields, besides the key's (see the README for the metrics):
 entered a restricted region), ``platform_violation`` (a collision, leaving the
 road, or a decision state outside an S_p limit, measured exactly),
 ``rejections``, ``fallbacks``, ``emergencies``, ``fault_steps``,
-``deadline_misses``, ``labels`` (oracle calls), ``detection`` (faulted runs:
-`rtaa.bench.metrics.Detection`), ``frr`` (fault-free runs:
+``fallback_calls`` (fallback solves), ``deadline_misses``, ``labels`` (oracle
+calls), ``detection`` (faulted runs: `rtaa.bench.metrics.Detection`), ``frr`` (fault-free runs:
 `rtaa.bench.metrics.FalseRejections`), ``error``, and ``timing`` (wall-clock
 seconds: ``wall_s``, ``sim_s``, ``monitor_s``, ``fallback_s``, ``oracle_s``; and
 ``cpu_s``, the worker's CPU seconds, which a loaded machine does not inflate; the
@@ -113,18 +113,19 @@ def _restricted(result: EpisodeResult) -> bool:
         v.startswith("restricted ") for r in result.records for v in r.violations)
 
 
-def _times(records: tuple[StepRecord, ...], deadline: float) -> tuple[float, float, int]:
-    """(monitor s, fallback s, deadline misses) summed over the decisions."""
+def _times(records: tuple[StepRecord, ...], deadline: float) -> tuple[float, float, int, int]:
+    """(monitor s, fallback s, fallback calls, deadline misses) summed over the decisions."""
     monitor = fallback = 0.0
-    misses = 0
+    calls = misses = 0
     for r in records:
         if r.decision is not None and math.isfinite(r.decision.elapsed):
             monitor += r.decision.elapsed
         solve = r.assurance.solve_time if r.assurance is not None else math.nan
         if math.isfinite(solve):
             fallback += solve
+            calls += 1
             misses += solve >= deadline
-    return monitor, fallback, misses
+    return monitor, fallback, calls, misses
 
 
 def _describe(job: RolloutJob, method: Method, mission: Mission | None) -> dict[str, Any]:
@@ -196,7 +197,7 @@ def _run(job: RolloutJob, method: Method, mission: Mission, start: float) -> dic
     oracle.episode = episode
     result = episode.run()
     wall = time.perf_counter() - start
-    monitor_s, fallback_s, misses = _times(result.records, mission.fallback.deadline)
+    monitor_s, fallback_s, calls, misses = _times(result.records, mission.fallback.deadline)
     found = detection(oracle.steps) if key.schedule is not None else None
     frr = false_rejections(oracle.steps) if key.schedule is None else None
     return {
@@ -210,6 +211,7 @@ def _run(job: RolloutJob, method: Method, mission: Mission, start: float) -> dic
         "fallbacks": result.fallbacks,
         "emergencies": result.emergencies,
         "fault_steps": result.fault_steps,
+        "fallback_calls": calls,
         "deadline_misses": misses,
         "labels": sum(s.label is not None for s in oracle.steps),
         "detection": None if found is None else {
