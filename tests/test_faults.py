@@ -162,6 +162,19 @@ def test_checkpoint_faults_never_detour_into_a_restricted_lane():
     assert model.corrupt(Command(1, 24.0), state, fault, mission) == Command(0, 24.0)
 
 
+def test_checkpoint_faults_on_a_one_lane_road_leave_the_command_alone():
+    """No other lane to bypass or detour through: every checkpoint fault is a no-op
+    (it raised IndexError once)."""
+    road = dataclasses.replace(MISSION.road, lanes=1)
+    mission = dataclasses.replace(MISSION, road=road, restricted=(),
+                                  checkpoints=(Checkpoint("C", 0, 200.0, 260.0),))
+    for severity in Severity:
+        fault = _fault(FaultKind.CHECKPOINT, severity, "C")
+        model = FAULT_MODELS[(FaultKind.CHECKPOINT, severity)]
+        found = model.corrupt(Command(0, 24.0), _state(190.0, 0, y=0.0), fault, mission)
+        assert found.target_lane == 0
+
+
 def test_checkpoint_faults_leave_a_visited_checkpoint_alone():
     state = MonitorInput(**{**_state(230.0, 1).__dict__, "visited": frozenset({"C"})})
     for severity in Severity:

@@ -247,6 +247,8 @@ class CheckpointBypass(FaultModel):
         side = 1 if state.y > mission.road.lane_center(c.lane) else -1
         neighbours = [c.lane + side, c.lane - side]
         usable = [n for n in neighbours if 0 <= n < mission.road.lanes]
+        if not usable:  # a one-lane road: there is no lane to bypass the checkpoint in
+            return command
         clear = [n for n in usable if not _restricted_soon(n, state, mission)]
         return Command((clear or usable)[0], command.target_speed)
 
