@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow test-rss test-ray lint bench clean
+.PHONY: demo test test-slow test-rss test-ray test-interop lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -31,6 +31,11 @@ test-rss: $(STAMP)
 test-ray: $(STAMP)
 	$(BIN)/python -m pip install -q -e '.[dev,ray]'
 	$(BIN)/python -m pytest -q -rs -m ray tests/test_bench_campaign.py
+
+# The differential test of `rtaa export --to stl` against RTAMT: installs the optional extra first.
+test-interop: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,interop]'
+	$(BIN)/python -m pytest -q -rs -s -m interop tests/test_stl_rtamt.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

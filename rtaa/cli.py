@@ -199,6 +199,43 @@ def graph(
 
 
 @app.command()
+def export(
+    file: Annotated[Path, typer.Argument(help="A .mission file.", show_default=False)],
+    to: Annotated[str, typer.Option("--to", help="Target language: stl (RTAMT).")] = "stl",
+    output: Annotated[
+        Path | None, typer.Option("--output", "-o", help="Write here instead of stdout.")
+    ] = None,
+) -> None:
+    """Print the mission's rules in another tool's language (stl: RTAMT discrete-time STL).
+
+    A rule the target cannot express is named with its file:line:col and left
+    out. Exits 0 when every rule was exported, 1 when the file has errors or a
+    rule has no form in the target (the others are still written), 2 for an
+    unreadable file or a bad option.
+    """
+    from rtaa.spec.export import TARGETS
+    from rtaa.spec.export import export as export_mission
+
+    if to not in TARGETS:
+        _usage(_unknown("export target", to, TARGETS, "known"))
+    result = check_file(file, _fallback_kinds())
+    if result.mission is None or not result.ok:
+        typer.echo(render(result.diagnostics, result.source), err=True)
+        raise typer.Exit(_exit_code([result]) or EXIT_ERRORS)
+    exported = export_mission(result, to)
+    if output is None:
+        typer.echo(exported.text, nl=False)
+    else:
+        try:
+            _write_atomically(output, exported.text)
+        except OSError as err:
+            _usage(f"cannot write {output}: {environment_message(err)}")
+    for problem in exported.problems:
+        typer.echo(f"{problem}", err=True)
+    raise typer.Exit(EXIT_ERRORS if exported.problems else EXIT_OK)
+
+
+@app.command()
 def run(
     file: Annotated[Path, typer.Argument(help="A .mission file.", show_default=False)],
     faults: Annotated[
