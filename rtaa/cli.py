@@ -236,6 +236,20 @@ def export(
 
 
 @app.command()
+def lsp() -> None:
+    """Run the language server of .mission files on standard input and output.
+
+    Needs the optional extra: pip install 'rtaa[lsp]'. Exits 2 without it.
+    """
+    try:
+        from rtaa.lsp.server import serve
+    except ImportError as err:
+        _usage(f"the language server needs pygls ({err.name or err} is missing): "
+               "pip install 'rtaa[lsp]'")  # fmt: skip
+    serve()
+
+
+@app.command()
 def run(
     file: Annotated[Path, typer.Argument(help="A .mission file.", show_default=False)],
     faults: Annotated[
