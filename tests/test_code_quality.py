@@ -28,6 +28,9 @@ ROOMS: dict[str, set[str]] = {
     # The assurance loop, one module: it composes monitor and fallback.
     "assurance.py": {"rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.fallback"},
     "testing": {"hypothesis", "numpy", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.testing"},
+    # The language server: the spec's checks, served with pygls; the fallback registry's
+    # names only, as `rtaa check` reads them.
+    "lsp": {"pygls", "lsprotocol", "rtaa.spec", "rtaa.fallback", "rtaa.lsp"},
 }
 
 
