@@ -1,4 +1,4 @@
-"""The `rtaa` command line: check, fmt, graph, run and bench.
+"""The `rtaa` command line: check, fmt, graph, export, lsp, run, replay and bench.
 
 Exit codes, for every command: 0 success (warnings allowed), 1 the input has
 errors (or, for ``fmt --check``, would be reformatted), 2 usage error, an
@@ -250,6 +250,36 @@ def lsp() -> None:
 
 
 @app.command()
+def replay(
+    trace: Annotated[Path, typer.Argument(help="A trace (rtaa run --trace).", show_default=False)],
+    monitor: Annotated[str | None, typer.Option("--monitor", help="Another monitor.")] = None,
+    horizon: Annotated[int | None, typer.Option("--horizon", help="Another horizon H.")] = None,
+    traffic: Annotated[str | None, typer.Option("--traffic", help="Another traffic model.")] = None,
+    spec: Annotated[
+        Path | None, typer.Option("--spec", help="The spec it was recorded with (default: "
+                                  "the file its header names).")
+    ] = None,
+) -> None:
+    """Judge every recorded decision again (default: with the recorded settings), without
+    simulating; print the decisions that change and the rejections before and after.
+
+    Exits 0 when the trace was replayed, 1 when the trace or its spec cannot be
+    used, 2 for an unreadable file or a bad option.
+    """
+    from rtaa.replay import ReplayError, check_options
+    from rtaa.replay import replay as replay_trace
+
+    if (problem := check_options(monitor, horizon, traffic)) is not None:
+        _usage(problem)
+    try:
+        result = replay_trace(trace, monitor, horizon, traffic, spec)
+    except ReplayError as err:
+        _say(str(err) + (f"\n = hint: {err.hint}" if err.hint else ""))
+        raise typer.Exit(EXIT_USAGE if err.usage else EXIT_ERRORS) from None
+    typer.echo(result.report())
+
+
+@app.command()
 def run(
     file: Annotated[Path, typer.Argument(help="A .mission file.", show_default=False)],
     faults: Annotated[
@@ -342,7 +372,10 @@ def run(
     if video is not None:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless frames
     episode = sim.Episode(mission, settings, render=video is not None)
-    outcome = _run_episode(episode, trace, video, quiet)
+    from rtaa.sim.trace import trace_header
+
+    header = trace_header(str(file), result.source or "", mission.name, settings)
+    outcome = _run_episode(episode, trace, video, quiet, header)
     kind = fallback or mission.fallback.kind
     label = f"{mission.name} [faults {faults}, seed {seed}, monitor {monitor}, fallback {kind}]"
     typer.echo(f"{label}: {outcome.verdict()}")
@@ -377,7 +410,9 @@ def _video_problem(path: Path) -> str | None:
     return f"--video must end in .gif or .mp4, found {path.name!r}"
 
 
-def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bool) -> Any:
+def _run_episode(
+    episode: Any, trace: Path | None, video: Path | None, quiet: bool, header: Any = None
+) -> Any:
     """Drive `episode` with a progress bar, writing the trace line by line and the video."""
     from rich.console import Console
     from rich.progress import Progress
@@ -388,7 +423,7 @@ def _run_episode(episode: Any, trace: Path | None, video: Path | None, quiet: bo
     decisions, failed = [0], [False]
     console = Console(stderr=True)
     try:
-        writer = TraceWriter(trace) if trace is not None else None
+        writer = TraceWriter(trace, header) if trace is not None else None
     except OSError as err:
         _usage(f"cannot write the trace {trace}: {err.strerror or err}")
     with Progress(console=console, transient=True, disable=quiet or not console.is_terminal) as bar:

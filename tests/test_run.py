@@ -35,6 +35,14 @@ def rtaa(*args: str) -> tuple[int, str]:
     return result.exit_code, result.output
 
 
+def _decisions(trace: bytes | str) -> list[dict]:
+    """The decision lines of a trace (after its header line, schema 2)."""
+    text = trace.decode() if isinstance(trace, bytes) else trace
+    header, *lines = (json.loads(line) for line in text.splitlines())
+    assert header["rtaa_trace"] == 2
+    return lines
+
+
 def _subprocess_trace(path: Path, *monitor: str) -> bytes:
     # infeasibility_persistent: a crawl from t = 8 s, so the last two of ten decisions are faulty
     subprocess.run(
@@ -72,11 +80,14 @@ def test_same_spec_schedule_and_seed_give_identical_traces_in_two_processes(trac
 
 
 def test_trace_has_one_json_line_per_decision_with_the_whole_pipeline(traces):
-    lines = [json.loads(line) for line in traces[0].decode().splitlines()]
+    header = json.loads(traces[0].decode().splitlines()[0])
+    assert header["spec"]["file"] == str(SPEC) and len(header["spec"]["sha256"]) == 64
+    assert header["run"]["monitor"] == "rtaa" and header["run"]["seed"] == 1
+    lines = _decisions(traces[0])
     assert [r["step"] for r in lines] == list(range(10))
     keys = {
         "step", "time", "ego", "nominal", "fault", "faulty", "monitor", "executed",
-        "progress", "margins", "emergency",
+        "progress", "margins", "emergency", "input",
     }  # fmt: skip
     for line in lines:
         rejected = not line["monitor"]["accepted"]
@@ -88,7 +99,7 @@ def test_trace_has_one_json_line_per_decision_with_the_whole_pipeline(traces):
 
 
 def test_trace_shows_the_fault_corrupting_the_command_while_it_is_active(traces):
-    lines = [json.loads(line) for line in traces[0].decode().splitlines()]
+    lines = _decisions(traces[0])
     for record in lines:
         active = record["time"] >= 8.0 - 1e-9
         assert record["fault"] == {"active": active, "names": ["stall"] if active else []}
@@ -130,8 +141,8 @@ def test_run_with_a_registered_monitor_records_its_decisions(tmp_path):
         "--trace", str(trace), "--quiet", *FALLBACK,
     )  # fmt: skip
     assert code == 0, out
-    for line in trace.read_text().splitlines():
-        monitor = json.loads(line)["monitor"]
+    for line in _decisions(trace.read_text()):
+        monitor = line["monitor"]
         assert monitor is not None and isinstance(monitor["accepted"], bool)
         assert monitor["reason"]
 
@@ -232,7 +243,7 @@ def test_run_rejects_an_unknown_traffic_model_with_a_hint():
 
 
 def test_every_rejection_in_a_faulted_guarded_run_carries_what_the_fallback_did(traces):
-    lines = [json.loads(line) for line in traces[0].decode().splitlines()]
+    lines = _decisions(traces[0])
     rejected = [line for line in lines if not line["monitor"]["accepted"]]
     assert rejected
     for line in lines:
@@ -277,8 +288,8 @@ def test_fallback_option_runs_what_the_specs_fallback_block_would(tmp_path):
     code, out = rtaa("run", str(SPEC), *base, *FALLBACK, "--trace", str(given))
     assert code == 0, out
     assert "fallback conservative]" in out and "emergencies " in out
-    a = [without_timings(json.loads(line)) for line in chosen.read_text().splitlines()]
-    b = [without_timings(json.loads(line)) for line in given.read_text().splitlines()]
+    a = [without_timings(line) for line in _decisions(chosen.read_text())]
+    b = [without_timings(line) for line in _decisions(given.read_text())]
     assert a == b and any("fallback" in line for line in a)
 
 

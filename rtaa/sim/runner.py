@@ -316,6 +316,7 @@ class Episode:
             decision=decision,
             executed=assured.command,
             assurance=assured,
+            inp=state,  # what the loop judged: the fault injector and the shield read it too
             gap=float(margins.gap[0]),
             ttc=float(margins.ttc[0]),
             road_margin=float(margins.road_margin[0]),
