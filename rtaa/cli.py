@@ -260,10 +260,11 @@ def replay(
                                   "the file its header names).")
     ] = None,
 ) -> None:
-    """Judge every recorded decision again (default: with the recorded settings), without
-    simulating; print the decisions that change and the rejections before and after.
+    """Judge every recorded decision of a trace again, without simulating.
 
-    Exits 0 when the trace was replayed, 1 when the trace or its spec cannot be
+    Any setting not given is the recorded one. Prints the decisions that change
+    (the new first violation, its k and margin) and the rejections before and
+    after. Exits 0 when the trace was replayed, 1 when the trace or its spec cannot be
     used, 2 for an unreadable file or a bad option.
     """
     from rtaa.replay import ReplayError, check_options

@@ -146,8 +146,9 @@ class Document:
         for var in self.variables:
             if _covers(var.span, line, column):
                 dimension = VARIABLES[var.name]
-                si = DIMENSIONS.get(dimension, "a whole number")
-                return (f"**{var.name}**: {_MEANING[var.name]}; {dimension}, in {si}", var.span)
+                kind = f"{dimension}, in {DIMENSIONS[dimension]}" if dimension in DIMENSIONS else (
+                    "a whole number, no unit")  # fmt: skip
+                return f"**{var.name}**: {_MEANING[var.name]}; {kind}", var.span
         for q in sorted(self.quantities, key=lambda q: _width(q.span)):
             if _covers(q.span, line, column):
                 return _describe_quantity(q), q.span
