@@ -11,7 +11,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from rtaa.model.command import executable_lane
@@ -19,7 +19,7 @@ from rtaa.model.compiled import compiled
 from rtaa.model.platform import lane_index
 from rtaa.model.reachable import TRAFFIC_MODELS, TrafficBounds, ttc_sets
 from rtaa.model.state import MonitorInput, OtherVehicles
-from rtaa.monitor.admissible import platform_values, predicted_sets
+from rtaa.monitor.admissible import gap_limit, platform_values, predicted_sets, reads_traffic
 from rtaa.monitor.kernel import (
     STEP_GAP,
     STEP_LANE,
@@ -27,6 +27,8 @@ from rtaa.monitor.kernel import (
     STEP_TTC,
     AdmissibilityKernel,
 )
+from rtaa.monitor.successor import SuccessorSafeMonitor
+from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions
@@ -85,6 +87,47 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
         np.testing.assert_allclose(found, expected, rtol=1e-12, atol=1e-12)
         assert row[STEP_LANE] == lane_index(y, road.lane_width, road.lanes)
         previous_y = y
+
+
+_relevant_only: dict[tuple[int, int], AdmissibilityKernel] = {}
+
+
+def relevant_only(mission: Mission, bounds: int) -> AdmissibilityKernel:
+    """As `kernel`, with the successors' gap and TTC against the relevant vehicles."""
+    key = (id(mission), bounds)
+    if key not in _relevant_only or _relevant_only[key].mission is not mission:
+        _relevant_only[key] = AdmissibilityKernel(mission, 4, 8, BOUNDS[bounds], jit=False,
+                                                  exact_values=False)
+    return _relevant_only[key]
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_successor_values_of_the_relevant_vehicles_are_exact_wherever_they_break_a_limit(data):
+    mission = data.draw(st.sampled_from(SHIPPED) | missions())
+    bounds = data.draw(st.integers(0, len(BOUNDS) - 1))
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    exact, relevant = kernel(mission, bounds), relevant_only(mission, bounds)
+    for k in (exact, relevant):
+        k.load(inp, u_nom.target_lane, u_nom.target_speed)
+        k.evaluate()
+    np.testing.assert_array_equal(relevant.summary, exact.summary)
+    np.testing.assert_array_equal(relevant.events, exact.events)
+    for column, limit in ((STEP_GAP, gap_limit(mission)), (STEP_TTC, mission.platform.ttc)):
+        found, expected = relevant.steps[:, column], exact.steps[:, column]
+        broken = ~(expected >= limit)
+        event(f"{'some' if broken.any() else 'no'} successor below the limit")
+        np.testing.assert_array_equal(found[broken], expected[broken])
+        assert np.all(found[~broken] >= limit)
+
+
+def test_a_rule_on_gap_or_ttc_makes_the_monitor_compute_them_against_every_vehicle():
+    by_name = {m.name: m for m in SHIPPED}
+    tour, plain = by_name["tour"], by_name["adjacent_early"]
+    assert reads_traffic(MissionAutomaton.from_mission(tour))  # never in R2 or gap < 2 m
+    assert not reads_traffic(MissionAutomaton.from_mission(plain))
+    assert SuccessorSafeMonitor(tour, jit=False).kernel.exact_values
+    assert not SuccessorSafeMonitor(plain, jit=False).kernel.exact_values
 
 
 def test_load_copies_the_vehicles_and_parks_the_slots_no_longer_used():

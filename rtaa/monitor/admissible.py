@@ -55,7 +55,7 @@ from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import Violation
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Progress
-from rtaa.spec.formula import AtRegion, Overlaps, Sample
+from rtaa.spec.formula import AtRegion, Cmp, Conj, Disj, Neg, Overlaps, Sample, StateFormula
 from rtaa.spec.mission import Mission
 from rtaa.spec.predicates import GOAL_REACHED, VISITED, at_checkpoint, at_goal, in_restricted
 
@@ -73,6 +73,7 @@ __all__ = [
     "platform_values",
     "platform_violation",
     "predicted_sets",
+    "reads_traffic",
     "region_atoms",
 ]
 
@@ -274,6 +275,24 @@ def region_atoms(mission: Mission) -> tuple[AtRegion | Overlaps, ...]:
     atoms.append(at_goal(mission.goal, mission.road))
     atoms += [in_restricted(r, mission.road, mission.vehicle) for r in mission.restricted]
     return tuple(atoms)
+
+
+def _compares(formula: StateFormula, variables: frozenset[str]) -> bool:
+    """Whether `formula` compares one of `variables`."""
+    if isinstance(formula, Cmp):
+        return formula.var in variables
+    if isinstance(formula, Neg):
+        return _compares(formula.operand, variables)
+    if isinstance(formula, Conj | Disj):
+        return any(_compares(f, variables) for f in formula.operands)
+    return False
+
+
+def reads_traffic(automaton: MissionAutomaton) -> bool:
+    """Whether the automaton reads a Sample's gap or TTC (a rule on them): otherwise
+    S_m is the same whatever values they hold."""
+    traffic = frozenset({"gap", "ttc"})
+    return any(_compares(e.guard, traffic) for a in automaton.components for e in a.edges)
 
 
 def _predicate_of(component: str) -> str:

@@ -17,7 +17,13 @@ horizon (a command held over the horizon is that command repeated; a fallback's
    definitions as `rtaa.monitor.admissible` / `rtaa.model.reachable`, which
    the tests hold this to). Checking only the successors would miss a
    collision between two of them; TTC also counts the band of the lane each
-   frame drives toward;
+   frame drives toward. The frames are judged against the vehicles that can
+   make S_p fail somewhere over the horizon (`_relevant`: the others keep every
+   limit at every frame, by bounds on both ranges), gathered into a table of 1, 2
+   or 4 rows, and against all vehicles when more are relevant: the verdict, its
+   frame and its value are those of all vehicles, for a fraction of the work.
+   The successors' gap and TTC themselves (which a rule of the mission may read)
+   are computed against every vehicle (`exact_values`);
 3. for each region atom of the mission (``at`` checkpoint / goal, ``in``
    restricted region), the first frame strictly between two successors at
    which the ego enters it. Stepping the automaton at decision instants alone
@@ -36,6 +42,7 @@ with empty ones.
 from __future__ import annotations
 
 import math
+from typing import TypeVar
 
 import casadi as ca
 import numpy as np
@@ -85,7 +92,10 @@ _REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y
 _AT, _OVERLAPS = 0.0, 1.0
 
 
-def lane_of(y: ca.SX, lane_width: ca.SX | float, lanes: ca.SX | float) -> ca.SX:
+_Symbolic = TypeVar("_Symbolic", ca.SX, ca.MX)
+
+
+def lane_of(y: _Symbolic, lane_width: _Symbolic | float, lanes: _Symbolic | float) -> _Symbolic:
     """`rtaa.model.platform.lane_index` on CasADi expressions: the lane whose centre
     is nearest to y, a tie to the lower index, clipped to the road."""
     return ca.fmin(ca.fmax(ca.ceil(y / lane_width - 0.5), 0), lanes - 1)
@@ -108,29 +118,37 @@ _X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT, _OBSERVED, _VX = range(9)
 _COLUMNS = 9
 
 
-def _traffic(slots: int) -> ca.Function:
-    """What the reachable sets need of each vehicle and no frame changes:
-    (others[slots×5], ego[5], params) → table[slots×9] = x, y, speed v, v_cap, time to a
-    standstill under full braking, time to v_cap under full acceleration, exempt (1: a
-    follower in the ego's lane at the decision instant, when the model exempts them),
-    the observed course vx / v, and the observed vx."""
-    others = ca.SX.sym("others", slots, 5)
+def _traffic_row() -> ca.Function:
+    """What the reachable sets need of one vehicle and no frame changes:
+    (other[5], ego[5], params) → row[9] = x, y, speed v, v_cap, time to a standstill
+    under full braking, time to v_cap under full acceleration, exempt (1: a follower in
+    the ego's lane at the decision instant, when the model exempts them), the observed
+    course vx / v, and the observed vx."""
+    other = ca.SX.sym("other", 5)
     ego = ca.SX.sym("ego", 5)
     params = ca.SX.sym("params", _SCALARS)
     # As rtaa.model.reachable: speeds below 0 are 0, and a bound of 0 (constant
     # velocity) divides by a tiny one.
-    vx = ca.fmax(others[:, 2], 0)
-    v = ca.fmax(others[:, 3], 0)
+    vx = ca.fmax(other[2], 0)
+    v = ca.fmax(other[3], 0)
     cap = ca.fmax(v, params[_LIMIT])
     stop = v / ca.fmax(params[_BRAKE], 1e-12)
     capped = (cap - v) / ca.fmax(params[_ACCEL], 1e-12)
     lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
     own = lane_of(ego[1], lane_w, lanes)
-    exempt = ca.logic_and(params[_EXEMPTS] > 0, lane_of(others[:, 1], lane_w, lanes) == own)
+    exempt = ca.logic_and(params[_EXEMPTS] > 0, lane_of(other[1], lane_w, lanes) == own)
     # The lane-keeping models' progress share: the observed course (vx / v).
     observed = ca.if_else(v > 0, ca.fmin(vx / ca.fmax(v, 1e-12), 1), 1)
-    table = ca.horzcat(others[:, 0], others[:, 1], v, cap, stop, capped, exempt, observed, vx)
-    return ca.Function("traffic", [others, ego, params], [ca.cse(table)])
+    row = ca.vertcat(other[0], other[1], v, cap, stop, capped, exempt, observed, vx)
+    return ca.Function("traffic_row", [other, ego, params], [ca.cse(row)])
+
+
+def _traffic(others: ca.MX, ego: ca.MX, params: ca.MX) -> ca.MX:
+    """The traffic table, [slots×9]: `_traffic_row` of each of `others`[slots×5] (a loop
+    in the generated code)."""
+    slots = others.shape[0]
+    rows = _traffic_row().map("traffic", "serial", slots, [1, 2], [])
+    return rows(others.T, ego, params).T
 
 
 def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
@@ -144,11 +162,11 @@ def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
     return [ca.fmin(b, a) for b, a in zip(before, reversed(after), strict=True)]
 
 
-def _platform_step(slots: int) -> ca.Function:
+def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     """S_p at one frame: (state[5], tau, target lane, ego deceleration, traffic[slots×9],
     params)
     → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin,
-    4 safe distance), its value].
+    4 safe distance), its value]; without `judged`, only the first four.
 
     The quantities of rtaa.model.reachable and rtaa.monitor.admissible, in fewer
     operations (an SX ``if_else`` evaluates both branches and four more): full
@@ -229,6 +247,11 @@ def _platform_step(slots: int) -> ca.Function:
     d_min = rss_distance(ev, speed_low, p[_RHO], 0.0, math.inf, p[_BRAKE], ca)
     spare = ca.if_else(leader, ahead - length - d_min, math.inf)
     safe = ca.if_else(p[_SAFE] > 0, ca.mmin(spare), math.inf)
+    inputs = [successor, tau, target, decel, traffic, params]
+    if not judged:
+        return ca.Function(
+            "platform_values", inputs, [ca.cse(ca.vertcat(gap, ttc, margin, lane))]
+        )
     # "not (value >= limit)", so that a NaN counts as violated.
     bad = [ca.logic_not(gap >= p[_GAP]), ca.logic_not(ttc >= p[_TTC]),
            ca.logic_not(margin >= p[_MARGIN]), ca.logic_not(safe >= 0)]
@@ -236,56 +259,202 @@ def _platform_step(slots: int) -> ca.Function:
                       ca.if_else(bad[3], 4, 0))))
     value = ca.if_else(bad[0], gap, ca.if_else(bad[1], ttc, ca.if_else(bad[2], margin, safe)))
     return ca.Function(
-        "platform_step", [successor, tau, target, decel, traffic, params],
-        [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))],
+        "platform_step", inputs, [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))]
     )
 
 
-def _first_violation(n_frames: int, frames_per_step: int) -> ca.Function:
-    """(codes[1×n], values[1×n]) → [k of the first violated frame (0: none), its
-    predicate, its value]."""
-    codes = ca.SX.sym("codes", 1, n_frames)
-    values = ca.SX.sym("values", 1, n_frames)
-    k, code, value = ca.SX(0), ca.SX(0), ca.SX(0)
-    for j in range(n_frames - 1, -1, -1):
-        hit = codes[j] > 0
-        k = ca.if_else(hit, j // frames_per_step + 1, k)
-        code = ca.if_else(hit, codes[j], code)
-        value = ca.if_else(hit, values[j], value)
-    return ca.Function("first_violation", [codes, values], [ca.cse(ca.vertcat(k, code, value))])
+_SLACK = 1e-3
+"""m: how much further than a threshold a bound must keep a vehicle before the vehicle
+is left out of S_p (`_relevant`); far above the rounding of the quantities bounded."""
+
+COMPACT_SLOTS = (1, 2, 4)
+"""The frames are checked against the relevant vehicles (`_relevant`) alone, in a table
+of the first of these sizes that holds them all; against every vehicle when none does."""
 
 
-def _entries(frames_per_step: int, regions: int) -> ca.Function:
-    """Region entries in one period: (previous state[5], frames[5×F], params) →
-    (first entry frame per region [regions], earliest of them); F − 1 ... F means none."""
-    previous = ca.SX.sym("previous", 5)
-    frames = ca.SX.sym("frames", 5, frames_per_step)
-    params = ca.SX.sym("params", _SCALARS + _REGION * regions)
-    lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
-    states = [previous] + [frames[:, f] for f in range(frames_per_step)]
-    lanes_of = [lane_of(s[1], lane_w, lanes) for s in states]
+# The ego's ranges over the predicted frames, as `_relevant` reads them.
+(_X_LOW, _X_HIGH, _Y_LOW, _Y_HIGH, _FASTEST, _LANE_LOW, _LANE_HIGH) = range(7)
+_RANGES = 7
+
+
+def _ego_ranges(frames: ca.MX, lanes: ca.MX, params: ca.MX) -> ca.MX:
+    """[lowest x, highest x, lowest y, highest y, highest speed (≥ 0), lowest lane,
+    highest lane] of the ego over `frames`, lanes counting the target lanes `lanes`."""
+    lane_w, road_lanes = params[_LANE_WIDTH], params[_LANES]
+    y_low, y_high = ca.mmin(frames[1, :]), ca.mmax(frames[1, :])
+    return ca.vertcat(
+        ca.mmin(frames[0, :]), ca.mmax(frames[0, :]), y_low, y_high,
+        ca.fmax(ca.mmax(frames[3, :]), 0),
+        ca.fmin(lane_of(y_low, lane_w, road_lanes), ca.mmin(lanes)),
+        ca.fmax(lane_of(y_high, lane_w, road_lanes), ca.mmax(lanes)),
+    )
+
+
+def _relevant(horizon_time: float) -> ca.Function:
+    """Whether one vehicle can make S_p fail at some frame: (row[9] of the traffic
+    table, the ego's ranges[7] (`_ego_ranges`), params) → 1 or 0.
+
+    Over the horizon the vehicle stays within x ∈ [x, x + max(v_cap, vx)·τ_max] and
+    its largest lateral reach of y. It is left out when, at every frame, its gap
+    stays ≥ the limit and it cannot lead the ego within reach: it is never ahead of
+    the ego, or never nearer than max(TTC limit, ρ)·(the ego's highest speed) beyond
+    it, or outside the bands of the lanes the ego drives in and toward. Its TTC is then
+    ≥ the limit and its RSS spare ≥ 0 (d_min ≤ ρ·v for the ego's response), and so is
+    the TTC of every vehicle it could hide (those lie further ahead): S_p's verdict,
+    and the violated value, are those of the relevant vehicles alone (`_SLACK` to spare).
+    """
+    row = ca.SX.sym("row", _COLUMNS)
+    ego = ca.SX.sym("ego", _RANGES)
+    params = ca.SX.sym("params", _SCALARS)
+    p = [params[i] for i in range(_SCALARS)]
+    e = [ego[i] for i in range(_RANGES)]
+    length, width, lane_w = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH]
+    reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * ca.fmin(horizon_time, p[_BOUNDED])
+    ox, oy = row[_X], row[_Y]
+    furthest = ox + ca.fmax(row[_CAP], row[_VX]) * horizon_time
+    # The gap: the distance between the two ranges bounds it from below.
+    dx = ca.fmax(ca.fmax(ox - e[_X_HIGH], e[_X_LOW] - furthest) - length, 0)
+    dy = ca.fmax(ca.fmax(oy - e[_Y_HIGH], e[_Y_LOW] - oy) - (reach + width), 0)
+    near = dx**2 + dy**2 < (p[_GAP] + _SLACK) ** 2
+    # A leader (TTC, safe distance): in a band of the lanes the ego drives in or toward.
+    side = ca.fmax(ca.fmax(e[_LANE_LOW] * lane_w - oy, oy - e[_LANE_HIGH] * lane_w), 0)
+    in_band = side < lane_w / 2 + width / 2 + reach + _SLACK
+    within = ca.fmax(p[_TTC], p[_RHO]) * e[_FASTEST] + _SLACK
+    ahead = ca.logic_and(furthest > e[_X_LOW] - _SLACK, ox - e[_X_HIGH] - length < within)
+    relevant = ca.logic_or(near, ca.logic_and(in_band, ahead))
+    return ca.Function("relevant", [row, ego, params], [ca.cse(relevant)])
+
+
+def _chosen_slot(few: int) -> ca.Function:
+    """One step of choosing the relevant slots: (chosen[few + 1], relevant, slot) →
+    chosen[few + 1], where `chosen` holds the first `few` relevant slots so far, then
+    how many slots were relevant so far."""
+    chosen, relevant, slot = ca.SX.sym("chosen", few + 1), ca.SX.sym("relevant"), ca.SX.sym("slot")
+    place = chosen[few]
+    index = [ca.if_else(ca.logic_and(relevant, place == r), slot, chosen[r]) for r in range(few)]
+    return ca.Function("chosen_slot", [chosen, relevant, slot],
+                       [ca.vertcat(*index, place + relevant)])
+
+
+def _parked_row(params: ca.MX) -> ca.MX:
+    """The traffic table's row of a parked vehicle (`_PARKED`), as `_traffic` makes it."""
+    cap = ca.fmax(0, params[_LIMIT])
+    row = [ca.MX(0)] * _COLUMNS
+    row[_X], row[_CAP], row[_OBSERVED] = ca.MX(_PARKED), cap, ca.MX(1)
+    row[_T_CAP] = cap / ca.fmax(params[_ACCEL], 1e-12)
+    return ca.horzcat(*row)
+
+
+def _relevant_table(traffic: ca.MX, ranges: ca.MX, params: ca.MX, horizon_time: float,
+                    few: int) -> tuple[ca.MX, ca.MX]:
+    """(table[few×9], count): the rows of the first `few` relevant vehicles
+    (`_relevant`), parked rows after them, and how many vehicles are relevant."""
+    slots = traffic.shape[0]
+    relevant = _relevant(horizon_time).map("relevance", "serial", slots, [1, 2], [])
+    flags = relevant(traffic.T, ranges, params)
+    # The chosen slots, `slots` (a parked row) where fewer are relevant.
+    along = _chosen_slot(few).mapaccum("chosen_slots", slots)
+    chosen = along(ca.vertcat(ca.DM.ones(few, 1) * slots, 0), flags,
+                   ca.DM(range(slots)).T)[:, slots - 1]
+    index, count = chosen[:few], chosen[few]
+    table = ca.vec(ca.vertcat(traffic, _parked_row(params)))
+    offsets = ca.DM([[(slots + 1) * c for c in range(_COLUMNS)]])
+    return ca.reshape(table[ca.repmat(index, 1, _COLUMNS) + ca.repmat(offsets, few, 1)],
+                      few, _COLUMNS), count
+
+
+def _first_violation(codes: ca.MX, values: ca.MX, frames_per_step: int) -> list[ca.MX]:
+    """[k of the first violated frame (0: none), its predicate, its value] of the
+    frames' codes[1×n] and values[1×n] (a search loop in the generated code)."""
+    n_frames = codes.shape[1]
+    first = ca.find(codes)  # n when no code is nonzero
+    found = first < n_frames
+    at = ca.fmin(first, n_frames - 1)
+    return [ca.if_else(found, ca.floor(first / frames_per_step) + 1, 0),
+            ca.if_else(found, codes[at], 0), ca.if_else(found, values[at], 0)]
+
+
+def _held(regions: int) -> ca.Function:
+    """Which region atoms hold at one state: (state[5], geometry[2 + 6·regions] = lane
+    width, lanes, then the regions' rows of the parameters) → held[regions] (1 or 0)."""
+    state = ca.SX.sym("state", 5)
+    geometry = ca.SX.sym("geometry", 2 + _REGION * regions)
+    x, y = state[0], state[1]
+    lane = lane_of(y, geometry[0], geometry[1])
+    held = []
+    for r in range(regions):
+        start, end, low, high, kind, half = (geometry[2 + _REGION * r + i] for i in range(6))
+        at = ca.logic_and(lane >= low, lane <= high)
+        overlaps = ca.logic_and(y - half < high, y + half > low)
+        lateral = ca.if_else(kind == _AT, at, overlaps)
+        held.append(ca.logic_and(ca.logic_and(x >= start, x <= end), lateral))
+    return ca.Function("held", [state, geometry], [ca.cse(ca.vertcat(*held))])
+
+
+def _first_entries(frames_per_step: int, regions: int) -> ca.Function:
+    """Region entries in one period: (entered[regions×F]: 1 where the ego enters the
+    region at that frame) → (the first entry frame per region [regions], the earliest of
+    them); F means none. The period's last frame is the successor itself, which the
+    automaton reads anyway."""
+    entered = ca.SX.sym("entered", regions, frames_per_step)
     entries = []
     for r in range(regions):
-        start, end, low, high, kind, half = (params[_SCALARS + _REGION * r + i] for i in range(6))
-        held = []
-        for s, lane in zip(states, lanes_of, strict=True):
-            at = ca.logic_and(lane >= low, lane <= high)
-            overlaps = ca.logic_and(s[1] - half < high, s[1] + half > low)
-            lateral = ca.if_else(kind == _AT, at, overlaps)
-            held.append(ca.logic_and(ca.logic_and(s[0] >= start, s[0] <= end), lateral))
-        # The period's last frame is the successor itself, which the automaton reads anyway.
         entry = ca.SX(frames_per_step)
         for f in range(frames_per_step - 2, -1, -1):
-            entered = ca.logic_and(held[f + 1], ca.logic_not(held[f]))
-            entry = ca.if_else(entered, f, entry)
+            entry = ca.if_else(entered[r, f], f, entry)
         entries.append(entry)
-    column = ca.vertcat(*entries) if entries else ca.SX(0, 1)
-    earliest = ca.mmin(column) if entries else ca.SX(frames_per_step)
-    column, earliest = ca.cse([column, earliest])
-    return ca.Function("entries", [previous, frames, params], [column, earliest])
+    column = ca.vertcat(*entries)
+    column, earliest = ca.cse([column, ca.mmin(column)])
+    return ca.Function("first_entries", [entered], [column, earliest])
 
 
-def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Function:
+def _entries(states: ca.MX, params: ca.MX, frames_per_step: int, regions: int
+             ) -> tuple[ca.MX, ca.MX]:
+    """Region entries per period, from `states`[5×(1 + HF)] (the ego, then every frame):
+    (events[regions×H], the first frame 0..F−2 of each period at which the ego enters
+    each region, F when none; earliest[1×H], the earliest of them)."""
+    horizon = (states.shape[1] - 1) // frames_per_step
+    geometry = ca.vertcat(params[_LANE_WIDTH], params[_LANES], params[_SCALARS:])
+    held = _held(regions).map("held", "serial", states.shape[1], [1], [])(states, geometry)
+    entered = ca.logic_and(held[:, 1:], ca.logic_not(held[:, :-1]))
+    first = _first_entries(frames_per_step, regions).map(horizon, "serial")
+    events, earliest = first(entered)
+    return events, earliest
+
+
+def _judged_frames(n_frames: int, tau: ca.DM, slots: int, reads: int | None) -> ca.Function:
+    """S_p at every frame (`_platform_step` in a loop of the generated code):
+    (frames[5×HF], lanes[1×HF], decel[1×HF], table[slots×9], relevant[few×9], params)
+    → values[6×HF], against the first `reads` rows of the relevant vehicles'
+    (`_relevant_table`), or against every vehicle (`reads` None): the branches of one
+    switch, which runs only the one it takes."""
+    frames, lanes = ca.MX.sym("frames", 5, n_frames), ca.MX.sym("lanes", 1, n_frames)
+    decel, params = ca.MX.sym("decel", 1, n_frames), ca.MX.sym("params", _SCALARS)
+    table = ca.MX.sym("table", slots, _COLUMNS)
+    relevant = ca.MX.sym("relevant", COMPACT_SLOTS[-1], _COLUMNS)
+    read = table if reads is None else relevant[:reads, :]
+    step = _platform_step(read.shape[0]).map("platform", "serial", n_frames, [4, 5], [])
+    return ca.Function(f"judged_{read.shape[0]}", [frames, lanes, decel, table, relevant, params],
+                       [step(frames, tau, lanes, decel, read, params)])
+
+
+def _prediction_period(model: VehicleModel) -> ca.Function:
+    """One period of the prediction from the shared model's frame Function:
+    (state[5], commands[2×F]) → (the period's last state[5], frames[5×F], lanes[1×F]);
+    each frame drives toward the lane the world executes: its command's lane, at most
+    one lane from the lane the period starts in."""
+    cfg = model.config
+    frames_per_step = cfg.frames_per_step
+    state, commands = ca.MX.sym("state", 5), ca.MX.sym("commands", 2, frames_per_step)
+    lanes = _executable_lane(state[1], commands[0, :], cfg)
+    block = model.frame.mapaccum("period", frames_per_step)(
+        state, ca.vertcat(lanes, commands[1, :]))[0]
+    return ca.Function("prediction_period", [state, commands],
+                       [block[:, frames_per_step - 1], block, lanes])
+
+
+def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_values: bool
+           ) -> ca.Function:
     """The kernel Function: (ego[5], commands[2×HF], others[slots×5], params) →
     (frames[5×HF], steps[5×H], events[regions×H], summary[4])."""
     cfg = model.config
@@ -297,41 +466,40 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int) -> ca.Fu
     params = ca.MX.sym("params", _SCALARS + _REGION * regions)
     scalars = params[:_SCALARS]
 
-    # 1. Every frame of the prediction, from the shared model's frame Function;
-    # each frame drives toward the lane the world executes: its command's lane, at
-    # most one lane from the lane the period starts in.
-    period = model.frame.mapaccum("period", frames_per_step)
-    state, blocks, frame_lanes = ego, [], []
-    for k in range(horizon):
-        columns = commands[:, k * frames_per_step : (k + 1) * frames_per_step]
-        lanes = _executable_lane(state[1], columns[0, :], cfg)
-        block = period(state, ca.vertcat(lanes, columns[1, :]))[0]
-        blocks.append(block)
-        frame_lanes.append(lanes)
-        state = block[:, frames_per_step - 1]
-    frames = ca.horzcat(*blocks)
-    instants = frames[:, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
+    # 1. Every frame of the prediction (`_prediction_period` over the H periods).
+    prediction = _prediction_period(model).mapaccum("prediction", horizon)
+    _, frames, lanes_row = prediction(ego, commands)
 
     # 2. S_p at every frame (TTC also counts the band of the lane each frame drives
     # to); the vehicles' table and params are shared by the H·F calls.
-    traffic = _traffic(slots)(others, ego, scalars)
-    platform = _platform_step(slots).map("platform", "serial", n_frames, [4, 5], [])
+    traffic = _traffic(others, ego, scalars)
     tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
     speeds = frames[3, :]
     decel = (ca.horzcat(ego[3], speeds[:, : n_frames - 1]) - speeds) / dt
-    values = platform(frames, tau, ca.horzcat(*frame_lanes), decel, traffic, scalars)
-    first = _first_violation(n_frames, frames_per_step)(values[4, :], values[5, :])
+    ranges = _ego_ranges(frames, lanes_row, scalars)
+    few, count = _relevant_table(traffic, ranges, scalars, n_frames * dt, COMPACT_SLOTS[-1])
+    sizes = [size for size in COMPACT_SLOTS if size < slots]
+    judged = ca.Function.conditional(
+        "judged", [_judged_frames(n_frames, tau, slots, size) for size in sizes],
+        _judged_frames(n_frames, tau, slots, None))
+    branch = sum((count > size for size in sizes), ca.MX(0))
+    values = judged(branch, frames, lanes_row, decel, traffic, few, scalars)
+    first = _first_violation(values[4, :], values[5, :], frames_per_step)
+    at = ca.Slice(frames_per_step - 1, n_frames, frames_per_step)
+    at_successors = values[:4, at]
+    if exact_values:
+        exact = _platform_step(slots, judged=False).map("successor_values", "serial", horizon,
+                                                         [4, 5], [])
+        at_successors = exact(frames[:, at], tau[:, at], lanes_row[:, at], decel[:, at],
+                              traffic, scalars)
 
     # 3. Entries into region atoms strictly between two successors; the map hands
     # period k its F columns of `frames`.
-    previous = ca.horzcat(ego, instants[:, : horizon - 1])
-    entries = _entries(frames_per_step, regions).map("entries", "serial", horizon, [2], [])
-    events, earliest = entries(previous, frames, params)
+    events, earliest = _entries(ca.horzcat(ego, frames), params, frames_per_step, regions)
 
     # 4. NaN/inf anywhere in ego, command or others makes the sum non-finite (CasADi
     # would simplify 0·sum to 0, so the caller tests the sum itself).
     checksum = ca.sum1(ego) + ca.sum2(ca.sum1(commands)) + ca.sum1(ca.sum2(others))
-    at_successors = values[:4, ca.Slice(frames_per_step - 1, n_frames, frames_per_step)]
     steps = ca.vertcat(at_successors, earliest)
     summary = ca.vertcat(first[0], first[1], checksum, first[2])
     name = f"admissibility_{horizon}_{slots}_{regions}"
@@ -361,6 +529,7 @@ class AdmissibilityKernel:
         vehicles: int,
         bounds: TrafficBounds | None = None,
         jit: bool = True,
+        exact_values: bool = True,
     ) -> None:
         self.mission = mission
         self.config = model_config(mission)
@@ -374,9 +543,13 @@ class AdmissibilityKernel:
         """Vehicles the kernel holds (more need a bigger kernel)."""
         regions = _blocks(len(self.atoms), 4)
         config, slots = self.config, self.slots
+        self.exact_values = exact_values
+        """Whether `steps` holds the successors' gap and TTC against every vehicle;
+        otherwise against the relevant ones (`_relevant`), which gives them exactly
+        wherever they violate a limit (what S_m reads when no rule compares them)."""
         self.function = compiled(
-            ("admissibility", config, horizon, slots, regions),
-            lambda: _build(shared_model(config), horizon, slots, regions),
+            ("admissibility", config, horizon, slots, regions, exact_values),
+            lambda: _build(shared_model(config), horizon, slots, regions, exact_values),
             jit,
         )
         """The (compiled) `casadi.Function`."""

@@ -47,7 +47,12 @@ from rtaa.model.platform import lane_index
 from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.state import MonitorInput, input_is_finite
-from rtaa.monitor.admissible import CHECKED_PREDICATES, MissionAdmissibility, platform_limits
+from rtaa.monitor.admissible import (
+    CHECKED_PREDICATES,
+    MissionAdmissibility,
+    platform_limits,
+    reads_traffic,
+)
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel
 from rtaa.monitor.mission_kernel import MissionKernel
@@ -252,7 +257,10 @@ class SuccessorSafeMonitor(_Guarded):
 
     def _build_kernels(self, vehicles: int) -> AdmissibilityKernel:
         """The prediction kernel for `vehicles` others and the S_m kernel on its buffers."""
-        kernel = AdmissibilityKernel(self.mission, self.horizon, vehicles, self.traffic, self.jit)
+        # The successors' gap and TTC are needed exactly only where a rule reads them.
+        exact = self.checks_mission and reads_traffic(self.admissibility.automaton)
+        kernel = AdmissibilityKernel(self.mission, self.horizon, vehicles, self.traffic, self.jit,
+                                     exact)
         self.mission_kernel: MissionKernel | None = None
         """S_m compiled on `kernel`'s outputs; None with `compiled_sm` off or a mission
         with too many checkpoints (S_m is then checked in Python)."""
