@@ -455,13 +455,16 @@ def _prediction_period(model: VehicleModel) -> ca.Function:
 
 def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_values: bool
            ) -> ca.Function:
-    """The kernel Function: (ego[5], commands[2×HF], others[slots×5], params) →
-    (frames[5×HF], steps[5×H], events[regions×H], summary[4])."""
+    """The kernel Function: (head[8], commands[2×HF], others[slots×5], params) →
+    (frames[5×HF], steps[5×H], events[regions×H], summary[4]); `head` is the ego[5],
+    then 1 and the command (lane, speed) held at every frame, or 0 to read `commands`."""
     cfg = model.config
     frames_per_step, dt = cfg.frames_per_step, cfg.frame_dt
     n_frames = horizon * frames_per_step
-    ego = ca.MX.sym("ego", 5)
-    commands = ca.MX.sym("commands", 2, n_frames)
+    head = ca.MX.sym("head", 8)
+    ego = head[:5]
+    per_frame = ca.MX.sym("commands", 2, n_frames)
+    commands = ca.if_else(head[5] > 0, ca.repmat(head[6:8], 1, n_frames), per_frame)
     others = ca.MX.sym("others", slots, 5)
     params = ca.MX.sym("params", _SCALARS + _REGION * regions)
     scalars = params[:_SCALARS]
@@ -504,8 +507,8 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_va
     summary = ca.vertcat(first[0], first[1], checksum, first[2])
     name = f"admissibility_{horizon}_{slots}_{regions}"
     return ca.Function(
-        name, [ego, commands, others, params], [frames, steps, events, summary],
-        ["ego", "commands", "others", "params"], ["frames", "steps", "events", "summary"],
+        name, [head, per_frame, others, params], [frames, steps, events, summary],
+        ["head", "commands", "others", "params"], ["frames", "steps", "events", "summary"],
     )
 
 
@@ -554,10 +557,9 @@ class AdmissibilityKernel:
         )
         """The (compiled) `casadi.Function`."""
         n_frames = horizon * self.frames_per_step
-        self._ego = np.zeros(5)
+        self._head = np.zeros(8)  # the ego, then 1 and a held command, or 0 for a plan
         # (H·F, 2) in C order is CasADi's 2×HF matrix: frame j's command in column j.
         self._commands = np.zeros((n_frames, 2))
-        self._lanes, self._speeds = self._commands[:, 0], self._commands[:, 1]
         self._others = np.zeros((5, self.slots))
         self._others[0, :] = _PARKED
         self._loaded = 0
@@ -577,7 +579,7 @@ class AdmissibilityKernel:
         input is not finite) and the violated quantity at that frame."""
         self._buffer, self._evaluate = bind_buffers(
             self.function,
-            (self._ego, self._commands, self._others, self._params),
+            (self._head, self._commands, self._others, self._params),
             (self.frames, self.steps, self.events, self.summary),
         )
 
@@ -616,19 +618,19 @@ class AdmissibilityKernel:
         Raises ValueError when `inp` holds more vehicles than `slots`, or when the
         other vehicles' arrays differ in length.
         """
-        self._lanes.fill(target_lane)
-        self._speeds.fill(target_speed)
-        self._load_world(inp)
+        # One write each: inside an episode every numpy call starts cold.
+        self._head[:] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 1.0, target_lane,
+                         target_speed)
+        self._load_others(inp)
 
     def load_plan(self, inp: MonitorInput, commands: npt.ArrayLike) -> None:
         """As `load`, with a command per frame: `commands` has shape (H·F, 2), rows
         (target_lane, target_speed) for frames 0 .. H·F − 1 (`CommandPlan.per_frame`)."""
         self._commands[:] = commands
-        self._load_world(inp)
+        self._head[:] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 0.0, 0.0, 0.0)
+        self._load_others(inp)
 
-    def _load_world(self, inp: MonitorInput) -> None:
-        ego = self._ego
-        ego[0], ego[1], ego[2], ego[3], ego[4] = inp.x, inp.y, inp.heading, inp.speed, inp.fuel
+    def _load_others(self, inp: MonitorInput) -> None:
         table = inp.others.table
         if table is None:
             raise ValueError("the other vehicles' arrays differ in length")
