@@ -88,20 +88,16 @@ def percentile(values: list[float], q: float) -> float:
 
 def breakdown(monitor: SuccessorSafeMonitor, states, repeat: int) -> None:
     """Median µs of the parts of the compiled decision, on the same states."""
-    kernel, mission_kernel = monitor.kernel, monitor.mission_kernel
+    kernel = monitor.kernel
     parts = {
         "load buffers": lambda inp, c: kernel.load(inp, c.target_lane, c.target_speed),
-        "evaluate kernel": lambda inp, c: kernel.evaluate(),
+        "evaluate kernel": lambda inp, c: kernel.evaluate(),  # S_p and, compiled, S_m
         "whole decide": monitor.decide,
     }
-    if mission_kernel is not None:
-        state_of = monitor.admissibility.state_of
-        parts["S_m kernel"] = lambda inp, c: mission_kernel.evaluate(state_of(inp), inp.time)
     for name, call in parts.items():
         times = timings_us(call, states, repeat)[1]
         print(f"    {name:<16} median {statistics.median(times):7.1f} µs")
-    # What is left is Python: the checks around the calls and the Decision. (The
-    # S_m kernel, timed last, reads the buffers the whole decide left.)
+    # What is left is Python: the checks around the call and the Decision.
 
 
 def in_episodes(mission: Mission, episodes: int, traffic: str) -> list[float]:

@@ -56,6 +56,7 @@ from rtaa.model.rss import rss_distance
 from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import gap_limit, region_atoms
+from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import AtRegion
 from rtaa.spec.mission import Mission
 
@@ -68,6 +69,7 @@ __all__ = [
     "STEP_TTC",
     "AdmissibilityKernel",
     "lane_of",
+    "region_slots",
 ]
 
 SLOT_BLOCK = 4
@@ -75,6 +77,9 @@ SLOT_BLOCK = 4
 
 # Columns of `AdmissibilityKernel.steps`, one row per successor k = 1..H.
 STEP_GAP, STEP_TTC, STEP_ROAD_MARGIN, STEP_LANE, STEP_EVENT = range(5)
+
+_HEAD = 8
+"""The head buffer's ego[5], held-command flag, lane and speed; S_m's inputs follow."""
 
 _PARKED = 1e9
 """x of an empty vehicle slot, m: far enough ahead to never matter."""
@@ -461,7 +466,7 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_va
     cfg = model.config
     frames_per_step, dt = cfg.frames_per_step, cfg.frame_dt
     n_frames = horizon * frames_per_step
-    head = ca.MX.sym("head", 8)
+    head = ca.MX.sym("head", _HEAD)
     ego = head[:5]
     per_frame = ca.MX.sym("commands", 2, n_frames)
     commands = ca.if_else(head[5] > 0, ca.repmat(head[6:8], 1, n_frames), per_frame)
@@ -512,8 +517,29 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_va
     )
 
 
+def _with_mission(kernel: ca.Function, mission_sm: ca.Function) -> ca.Function:
+    """`kernel` and S_m on its outputs (`rtaa.monitor.mission_kernel.mission_function`)
+    as one Function: its `head` goes on with (t0, locations[n], registers[n]), and S_m's
+    summary[2] is a fifth output."""
+    n = mission_sm.size1_in(4)
+    head = ca.MX.sym("head", _HEAD + 1 + 2 * n)
+    rest = [ca.MX.sym(kernel.name_in(i), kernel.sparsity_in(i)) for i in range(1, 4)]
+    frames, steps, events, summary = kernel(head[:_HEAD], *rest)
+    z = [head[_HEAD], head[_HEAD + 1 : _HEAD + 1 + n], head[_HEAD + 1 + n :]]
+    return ca.Function(
+        kernel.name().replace("admissibility", "decision"), [head, *rest],
+        [frames, steps, events, summary, mission_sm(frames, steps, events, *z)],
+        ["head", *kernel.name_in()[1:]], [*kernel.name_out(), "mission_summary"],
+    )
+
+
 def _blocks(count: int, block: int) -> int:
     return max(block, -(-count // block) * block)
+
+
+def region_slots(mission: Mission) -> int:
+    """How many region atoms the kernel of `mission` holds (its `events`' columns)."""
+    return _blocks(len(region_atoms(mission)), 4)
 
 
 class AdmissibilityKernel:
@@ -533,6 +559,7 @@ class AdmissibilityKernel:
         bounds: TrafficBounds | None = None,
         jit: bool = True,
         exact_values: bool = True,
+        mission_sm: ca.Function | None = None,
     ) -> None:
         self.mission = mission
         self.config = model_config(mission)
@@ -544,20 +571,29 @@ class AdmissibilityKernel:
         """The region atoms, in the order of `events`' columns."""
         self.slots = _blocks(vehicles, SLOT_BLOCK)
         """Vehicles the kernel holds (more need a bigger kernel)."""
-        regions = _blocks(len(self.atoms), 4)
+        regions = region_slots(mission)
         config, slots = self.config, self.slots
         self.exact_values = exact_values
         """Whether `steps` holds the successors' gap and TTC against every vehicle;
         otherwise against the relevant ones (`_relevant`), which gives them exactly
         wherever they violate a limit (what S_m reads when no rule compares them)."""
-        self.function = compiled(
-            ("admissibility", config, horizon, slots, regions, exact_values),
-            lambda: _build(shared_model(config), horizon, slots, regions, exact_values),
-            jit,
-        )
+        # With S_m the Function is the mission's own (S_m's constants are its).
+        key = ("admissibility", config, horizon, slots, regions, exact_values)
+
+        def build() -> ca.Function:
+            return _build(shared_model(config), horizon, slots, regions, exact_values)
+
+        if mission_sm is None:
+            self.function = compiled(key, build, jit)
+        else:  # the mission's own Function, around the one shared by structure
+            shared = compiled(key, build, False)
+            self.function = compiled((*key, mission), lambda: _with_mission(shared, mission_sm),
+                                     jit)
         """The (compiled) `casadi.Function`."""
         n_frames = horizon * self.frames_per_step
-        self._head = np.zeros(8)  # the ego, then 1 and a held command, or 0 for a plan
+        n = 0 if mission_sm is None else mission_sm.size1_in(4)
+        # The ego, then 1 and a held command (or 0 for a plan), then S_m's z_t and time.
+        self._head = np.zeros(_HEAD + (1 + 2 * n if n else 0))
         # (H·F, 2) in C order is CasADi's 2×HF matrix: frame j's command in column j.
         self._commands = np.zeros((n_frames, 2))
         self._others = np.zeros((5, self.slots))
@@ -577,11 +613,15 @@ class AdmissibilityKernel:
         """The k of the first frame with an S_p violation (0: none), its predicate
         (1 gap, 2 ttc, 3 road margin, 4 safe distance), the checksum (not finite iff an
         input is not finite) and the violated quantity at that frame."""
-        self._buffer, self._evaluate = bind_buffers(
-            self.function,
-            (self._head, self._commands, self._others, self._params),
-            (self.frames, self.steps, self.events, self.summary),
-        )
+        inputs = [self._head, self._commands, self._others, self._params]
+        outputs = [self.frames, self.steps, self.events, self.summary]
+        self.mission_summary: npt.NDArray[np.float64] | None = None
+        """S_m's (first k outside S_m or 0, 1 when the Python path must decide), when
+        built with `mission_sm` (`rtaa.monitor.mission_kernel.MissionKernel` reads it)."""
+        if mission_sm is not None:
+            self.mission_summary = np.zeros(2)
+            outputs.append(self.mission_summary)
+        self._buffer, self._evaluate = bind_buffers(self.function, tuple(inputs), tuple(outputs))
 
     def _parameters(self, bounds: TrafficBounds, regions: int) -> npt.NDArray[np.float64]:
         m = self.mission
@@ -611,24 +651,37 @@ class AdmissibilityKernel:
         table += [math.inf, -math.inf, 0.0, 0.0, _AT, 0.0] * (regions - len(self.atoms))
         return np.array(scalars + table, dtype=float)
 
-    def load(self, inp: MonitorInput, target_lane: float, target_speed: float) -> None:
-        """Copy the ego, the command (held at every frame) and the other vehicles of
-        `inp` into the buffers.
+    def load(self, inp: MonitorInput, target_lane: float, target_speed: float,
+             state: MissionState | None = None) -> None:
+        """Copy the ego, the command (held at every frame), the other vehicles of `inp`
+        and, for S_m (`mission_summary`), z_t = `state` at `inp.time` into the buffers.
 
         Raises ValueError when `inp` holds more vehicles than `slots`, or when the
         other vehicles' arrays differ in length.
         """
-        # One write each: inside an episode every numpy call starts cold.
-        self._head[:] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 1.0, target_lane,
-                         target_speed)
+        self._load_head(inp, (1.0, target_lane, target_speed), state)
         self._load_others(inp)
 
-    def load_plan(self, inp: MonitorInput, commands: npt.ArrayLike) -> None:
+    def load_plan(self, inp: MonitorInput, commands: npt.ArrayLike,
+                  state: MissionState | None = None) -> None:
         """As `load`, with a command per frame: `commands` has shape (H·F, 2), rows
         (target_lane, target_speed) for frames 0 .. H·F − 1 (`CommandPlan.per_frame`)."""
         self._commands[:] = commands
-        self._head[:] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 0.0, 0.0, 0.0)
+        self._load_head(inp, (0.0, 0.0, 0.0), state)
         self._load_others(inp)
+
+    def load_mission(self, state: MissionState, t0: float) -> None:
+        """z_t = `state` at time `t0` alone into the buffers, for S_m."""
+        self._head[_HEAD:] = (t0, *state.locations, *state.registers)
+
+    def _load_head(self, inp: MonitorInput, command: tuple[float, float, float],
+                   state: MissionState | None) -> None:
+        # One write: inside an episode every numpy call starts cold.
+        ego = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
+        if state is None or self.mission_summary is None:
+            self._head[:_HEAD] = (*ego, *command)
+        else:
+            self._head[:] = (*ego, *command, inp.time, *state.locations, *state.registers)
 
     def _load_others(self, inp: MonitorInput) -> None:
         table = inp.others.table

@@ -30,7 +30,7 @@ Two cases fall back to the Python path, which `needs_python` reports: a period
 in which the ego enters region atoms at two different frames (Python steps at
 each; the kernel steps at one), and missions with more than
 `MAX_COMPILED_CHECKPOINTS` checkpoints (2^n bounds would be built), for which
-no kernel is built at all (`MissionKernel.build` returns None).
+no S_m Function is built at all (`mission_function` returns None).
 """
 
 from __future__ import annotations
@@ -39,10 +39,8 @@ import math
 from typing import Any
 
 import casadi as ca
-import numpy as np
 
 from rtaa.model.compiled import compiled
-from rtaa.model.predictor import bind_buffers
 from rtaa.monitor.kernel import lane_of
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Plan
@@ -56,6 +54,7 @@ __all__ = [
     "MissionKernel",
     "automaton_function",
     "feasibility_function",
+    "mission_function",
 ]
 
 MAX_COMPILED_CHECKPOINTS = 4
@@ -366,52 +365,47 @@ def _build(mission: Mission, horizon: int, frames_per_step: int, frame_dt: float
     )
 
 
-class MissionKernel:
-    """S_m of one mission along H predicted successors, on the prediction kernel's
-    output buffers; build it with `build`.
+def mission_function(mission: Mission, horizon: int, frames_per_step: int, frame_dt: float,
+                     regions: int) -> ca.Function | None:
+    """S_m of `mission` along H successors, uncompiled, for the prediction kernel to
+    evaluate in its own call (`rtaa.monitor.kernel.AdmissibilityKernel`):
+    (frames[5×HF], steps[5×H], events[regions×H], t0, locations[n], registers[n]) →
+    summary[2] = (first k with (x̂, ẑ) ∉ S_m or 0, 1 when the Python path is needed);
+    None when the mission has more than `MAX_COMPILED_CHECKPOINTS` checkpoints."""
+    if len(mission.checkpoints) > MAX_COMPILED_CHECKPOINTS:
+        return None
+    return compiled(
+        ("mission_sm", mission, horizon, frames_per_step, frame_dt, regions),
+        lambda: _build(mission, horizon, frames_per_step, frame_dt, regions),
+        False,
+    )
 
-    `evaluate(state, t0)` returns (first k with (x̂, ẑ) ∉ S_m or 0, whether the
-    Python path must decide instead), reading the arrays given at construction.
+
+class MissionKernel:
+    """S_m of one mission along H predicted successors, evaluated in the prediction
+    kernel's own call (an `AdmissibilityKernel` built with `mission_function`, which
+    reads z_t with the rest of its input: `AdmissibilityKernel.load`'s `state`).
+
+    `result()` is then (first k with (x̂, ẑ) ∉ S_m or 0, whether the Python path must
+    decide instead).
     """
 
-    def __init__(self, function: ca.Function, components: int, frames: np.ndarray,
-                 steps: np.ndarray, events: np.ndarray) -> None:
-        self.function = function
-        """The (compiled) `casadi.Function`."""
-        self._t0 = np.zeros(1)
-        self._locations = np.zeros(components)
-        self._registers = np.zeros(components)
-        self._loaded: MissionState | None = None
-        self._summary = np.zeros(2)
-        inputs = (frames, steps, events, self._t0, self._locations, self._registers)
-        self._buffer, self._evaluate = bind_buffers(function, inputs, (self._summary,))
+    def __init__(self, kernel: Any) -> None:
+        if kernel.mission_summary is None:
+            raise ValueError("the kernel was built without the mission's S_m")
+        self.kernel = kernel
+        """The `AdmissibilityKernel` whose call evaluates S_m."""
 
-    @classmethod
-    def build(cls, mission: Mission, horizon: int, frames_per_step: int, frame_dt: float,
-              frames: np.ndarray, steps: np.ndarray, events: np.ndarray,
-              jit: bool = True) -> MissionKernel | None:
-        """The kernel of `mission` reading `frames` (H·F, 5), `steps` (H, 5) and
-        `events` (H, regions) — the prediction kernel's outputs, bound by memory —
-        or None when the mission has more than `MAX_COMPILED_CHECKPOINTS` checkpoints."""
-        if len(mission.checkpoints) > MAX_COMPILED_CHECKPOINTS:
-            return None
-        regions = events.shape[1]
-        function = compiled(
-            ("mission_sm", mission, horizon, frames_per_step, frame_dt, regions),
-            lambda: _build(mission, horizon, frames_per_step, frame_dt, regions),
-            jit,
-        )
-        components = function.size1_in(4)
-        return cls(function, components, frames, steps, events)
+    def result(self) -> tuple[int, bool]:
+        """(first k with (x̂_{t+k}, ẑ_{t+k}) ∉ S_m, or 0; True when a period enters
+        region atoms at two frames and the Python path must decide), of the kernel's
+        last evaluation."""
+        first_k, needs_python = self.kernel.mission_summary.tolist()
+        return int(first_k), needs_python != 0.0
 
     def evaluate(self, state: MissionState, t0: float) -> tuple[int, bool]:
-        """(first k with (x̂_{t+k}, ẑ_{t+k}) ∉ S_m, or 0; True when a period enters
-        region atoms at two frames and the Python path must decide)."""
-        if state is not self._loaded:
-            self._locations[:] = state.locations
-            self._registers[:] = state.registers
-            self._loaded = state
-        self._t0[0] = t0
-        self._evaluate()
-        first_k, needs_python = self._summary.tolist()
-        return int(first_k), needs_python != 0.0
+        """`result` for z_t = `state` at `t0`, on the prediction loaded in the kernel
+        (evaluated again)."""
+        self.kernel.load_mission(state, t0)
+        self.kernel.evaluate()
+        return self.result()

@@ -54,8 +54,8 @@ from rtaa.monitor.admissible import (
     reads_traffic,
 )
 from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
-from rtaa.monitor.kernel import AdmissibilityKernel
-from rtaa.monitor.mission_kernel import MissionKernel
+from rtaa.monitor.kernel import AdmissibilityKernel, region_slots
+from rtaa.monitor.mission_kernel import MissionKernel, mission_function
 from rtaa.monitor.validate import reject_malformed
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import Sample
@@ -169,13 +169,15 @@ class SuccessorSafeMonitor(_Guarded):
         # The world clips a command's speed to [0, highway-env's MAX_SPEED]; its lane
         # it executes one lane per period (inside the kernel).
         max_speed = kernel.config.bicycle.max_speed
+        # z_t for S_m, which runs in the same call when compiled.
+        z = state if isinstance(state, MissionState) else None
         if plan is None:
-            kernel.load(inp, u_nom.target_lane, min(max(u_nom.target_speed, 0.0), max_speed))
+            kernel.load(inp, u_nom.target_lane, min(max(u_nom.target_speed, 0.0), max_speed), z)
         else:
             rows = plan.per_frame(self.horizon * kernel.frames_per_step)
             # np.clip keeps a NaN, which the checksum then reports.
             rows[:, 1] = np.clip(rows[:, 1], 0.0, max_speed)
-            kernel.load_plan(inp, rows)
+            kernel.load_plan(inp, rows, z)
         kernel.evaluate()
         first_k, code, checksum, value = kernel.summary.tolist()
         if not math.isfinite(checksum):
@@ -203,7 +205,7 @@ class SuccessorSafeMonitor(_Guarded):
         if last == 0:
             return None
         if fast is not None:
-            first_k, needs_python = fast.evaluate(state, inp.time)
+            first_k, needs_python = fast.result()
             if not needs_python:
                 if not 0 < first_k <= last:
                     return None
@@ -256,19 +258,22 @@ class SuccessorSafeMonitor(_Guarded):
         return state, False
 
     def _build_kernels(self, vehicles: int) -> AdmissibilityKernel:
-        """The prediction kernel for `vehicles` others and the S_m kernel on its buffers."""
+        """The prediction kernel for `vehicles` others, with the mission's S_m in the
+        same call when it is compiled."""
         # The successors' gap and TTC are needed exactly only where a rule reads them.
         exact = self.checks_mission and reads_traffic(self.admissibility.automaton)
+        config = model_config(self.mission)
+        mission_sm = mission_function(
+            self.mission, self.horizon, config.frames_per_step, config.frame_dt,
+            region_slots(self.mission),
+        ) if self.compiled_sm else None
         kernel = AdmissibilityKernel(self.mission, self.horizon, vehicles, self.traffic, self.jit,
-                                     exact)
+                                     exact, mission_sm)
         self.mission_kernel: MissionKernel | None = None
-        """S_m compiled on `kernel`'s outputs; None with `compiled_sm` off or a mission
+        """S_m compiled into `kernel`'s call; None with `compiled_sm` off or a mission
         with too many checkpoints (S_m is then checked in Python)."""
-        if self.compiled_sm:
-            self.mission_kernel = MissionKernel.build(
-                self.mission, self.horizon, kernel.frames_per_step, kernel.config.frame_dt,
-                kernel.frames, kernel.steps, kernel.events, self.jit,
-            )
+        if mission_sm is not None:
+            self.mission_kernel = MissionKernel(kernel)
         return kernel
 
     def _kernel_for(self, vehicles: int) -> AdmissibilityKernel:
