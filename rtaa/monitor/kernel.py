@@ -32,11 +32,14 @@ horizon (a command held over the horizon is that command repeated; a fallback's
 4. a checksum that is not finite when some input is not finite.
 
 The mission's geometry and limits are a parameter vector, not constants, so
-one compiled Function serves every mission with the same structure: the cache
-key is (model configuration, H, vehicle slots, region slots); see
+one Function serves every mission with the same structure: the cache key is
+(model configuration, H, vehicle slots, region slots, `exact_values`); see
 `rtaa.model.compiled` for the build and its on-disk cache. Vehicles are
 padded to a multiple of `SLOT_BLOCK` with parked vehicles far ahead, regions
-with empty ones.
+with empty ones. Given the mission's compiled S_m
+(`rtaa.monitor.mission_kernel.mission_function`), the kernel is the mission's
+own: that Function wrapped with S_m on its outputs, one compiled call per
+decision.
 """
 
 from __future__ import annotations
