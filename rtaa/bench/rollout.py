@@ -9,7 +9,7 @@ The oracle (`rtaa.sim.oracle`) labels the decisions `rtaa.bench.metrics.Labeller
 asks for, at the decision instant, before the world moves: with H the
 rollout's horizon (the spec's for methods that do not predict). The fallback's
 deadline is recorded, not enforced (`RunSettings.deadline`), so a record
-depends on its key alone, never on the machine's load: ``deadline_misses``
+depends on its key alone, never on the machine's load: ``timing.deadline_misses``
 counts the solves that overran the spec's deadline.
 
 A record's fields, besides the key's (see the README for the metrics):
@@ -17,12 +17,13 @@ A record's fields, besides the key's (see the README for the metrics):
 entered a restricted region), ``platform_violation`` (a collision, leaving the
 road, or a decision state outside an S_p limit, measured exactly),
 ``rejections``, ``fallbacks``, ``emergencies``, ``fault_steps``,
-``fallback_calls`` (fallback solves), ``deadline_misses``, ``labels`` (oracle
-calls), ``detection`` (faulted runs: `rtaa.bench.metrics.Detection`), ``frr`` (fault-free runs:
+``fallback_calls`` (fallback solves), ``labels`` (oracle calls), ``detection``
+(faulted runs: `rtaa.bench.metrics.Detection`), ``frr`` (fault-free runs:
 `rtaa.bench.metrics.FalseRejections`), ``error``, and ``timing`` (wall-clock
-seconds: ``wall_s``, ``sim_s``, ``monitor_s``, ``fallback_s``, ``oracle_s``; and
-``cpu_s``, the worker's CPU seconds, which a loaded machine does not inflate; the
-only part of a record that differs between two runs of it).
+seconds: ``wall_s``, ``sim_s``, ``monitor_s``, ``fallback_s``, ``oracle_s``;
+``cpu_s``, the worker's CPU seconds, which a loaded machine does not inflate;
+``deadline_misses``, the fallback solves that overran the spec's deadline, a
+wall-clock count too): the only part of a record that differs between two runs.
 """
 
 from __future__ import annotations
@@ -212,7 +213,6 @@ def _run(job: RolloutJob, method: Method, mission: Mission, start: float) -> dic
         "emergencies": result.emergencies,
         "fault_steps": result.fault_steps,
         "fallback_calls": calls,
-        "deadline_misses": misses,
         "labels": sum(s.label is not None for s in oracle.steps),
         "detection": None if found is None else {
             **dataclasses.asdict(found), "late": found.late},
@@ -224,5 +224,6 @@ def _run(job: RolloutJob, method: Method, mission: Mission, start: float) -> dic
             "monitor_s": monitor_s,
             "fallback_s": fallback_s,
             "oracle_s": oracle.seconds,
+            "deadline_misses": misses,
         },
     }
