@@ -239,17 +239,56 @@ def run(
         Path | None, typer.Option("--video", help="Record the episode as .gif (or .mp4).")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    planner: Annotated[
+        str,
+        typer.Option(
+            "--planner",
+            help="The command source: a registered planner ('rule', the rule-based mission "
+            "planner; 'dqn', the shipped DQN pilot).",
+        ),
+    ] = "rule",
+    policy: Annotated[
+        Path | None,
+        typer.Option(
+            "--policy",
+            help="Drive with your own Stable-Baselines3 model (a .zip trained on the pilot's "
+            "spaces, see rtaa.sim.policy) instead of --planner. WARNING: loading an SB3 file "
+            "unpickles Python objects, which can run arbitrary code: it is done only with "
+            "--trust. Needs the optional extra rtaa[learn].",
+            show_default=False,
+        ),
+    ] = None,
+    trust: Annotated[
+        bool,
+        typer.Option(
+            "--trust",
+            help="Allow --policy to unpickle (and so run) code from its file. Only for a "
+            "file you made or trust.",
+        ),
+    ] = False,
 ) -> None:
     """Run one episode: planner, fault injection, monitor and fallback; print the verdict.
 
     On a rejection the fallback runs once the monitor has checked its plan;
     otherwise the emergency law brakes in lane. Exits 0 when the episode ran
     (whatever its outcome), 1 when the file has errors, 2 for an unreadable
-    file, an unknown schedule, monitor or fallback, or bad options.
+    file, an unknown schedule, monitor, fallback or planner, a --policy without
+    --trust or that cannot be loaded, or bad options.
     """
+    if policy is not None and not trust:
+        _usage(
+            f"--policy {policy}: loading a Stable-Baselines3 file unpickles Python objects, "
+            "which can run arbitrary code; add --trust if you made or trust this file"
+        )
+    if policy is not None and planner != "rule":
+        _usage("give --planner or --policy, not both")
     # The simulator stack (highway-env, pygame) is imported here, not at the top,
     # so that check, fmt and graph start in a fraction of the time.
     from rtaa.sim import runner as sim
+    from rtaa.sim.planner import PLANNERS
+
+    if planner not in PLANNERS:
+        _usage(_unknown("planner", planner, sorted(PLANNERS), "registered"))
 
     fallbacks = sim.available_fallbacks()
     if fallback is not None and fallback not in fallbacks:
@@ -286,15 +325,34 @@ def run(
     settings = sim.RunSettings(
         schedule=None if faults == "none" else faults,
         seed=seed, steps=steps, monitor=monitor, horizon=horizon, traffic=traffic,
-        fallback=fallback,
+        fallback=fallback, planner=planner,
     )  # fmt: skip
+    source = _command_source(mission, planner, policy)
     if video is not None:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless frames
-    episode = sim.Episode(mission, settings, render=video is not None)
+    episode = sim.Episode(mission, settings, render=video is not None, planner=source)
     outcome = _run_episode(episode, trace, video, quiet)
     kind = fallback or mission.fallback.kind
-    label = f"{mission.name} [faults {faults}, seed {seed}, monitor {monitor}, fallback {kind}]"
+    driver = f"policy {policy.name}" if policy is not None else f"planner {planner}"
+    label = (
+        f"{mission.name} [{driver}, faults {faults}, seed {seed}, monitor {monitor}, "
+        f"fallback {kind}]"
+    )
     typer.echo(f"{label}: {outcome.verdict()}")
+
+
+def _command_source(mission: Any, planner: str, policy: Path | None) -> Any:
+    """The planner to drive with (the caller has checked --trust); a policy file that cannot
+    be loaded, or a shipped network that is missing, is a usage error."""
+    from rtaa.sim.dqn import PolicyError, Sb3Planner
+    from rtaa.sim.planner import PLANNERS
+
+    try:
+        if policy is not None:
+            return Sb3Planner(mission, policy, trust=True)
+        return PLANNERS[planner](mission)
+    except PolicyError as err:
+        _usage(str(err))
 
 
 def _fallback_kinds() -> list[str]:

@@ -15,7 +15,8 @@ every decision it
    time), slowing to keep a time headway to the leader in its lane and in the
    lane it is moving to.
 
-Planners are registered by name in `PLANNERS`; a campaign asks the registry.
+Planners are registered by name in `PLANNERS`; a campaign asks the registry:
+``"rule"`` is `RulePlanner`, ``"dqn"`` the shipped DQN pilot (`rtaa.sim.dqn`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from typing import Protocol
 import numpy as np
 
 from rtaa.model.command import Command
+from rtaa.sim.dqn import DqnPlanner
 from rtaa.sim.observation import ObservationLayout
 from rtaa.sim.state import WorldState
 from rtaa.spec.mission import Checkpoint, Mission
@@ -420,5 +422,5 @@ class RulePlanner:
         return float(min(max(target, 0.0), self._cruise()))
 
 
-PLANNERS: dict[str, Callable[[Mission], Planner]] = {"rule": RulePlanner}
+PLANNERS: dict[str, Callable[[Mission], Planner]] = {"rule": RulePlanner, "dqn": DqnPlanner}
 """Planner factories by name: ``PLANNERS[name](mission)``."""

@@ -30,7 +30,7 @@ from rtaa.monitor.admissible import platform_values
 from rtaa.monitor.base import Monitor, make_monitor, registered
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
-from rtaa.sim.planner import PLANNERS
+from rtaa.sim.planner import PLANNERS, Planner
 from rtaa.sim.trace import StepRecord
 from rtaa.sim.world import default_decisions
 from rtaa.spec.mission import FaultSchedule, Mission
@@ -228,9 +228,12 @@ class Episode:
         *,
         render: bool = False,
         on_decision: Callable[[Command, AssuredStep], None] | None = None,
+        planner: Planner | None = None,
     ) -> None:
         """Raises KeyError for an unknown schedule, monitor, fallback or planner name;
-        `on_decision` is `MonitorShield.on_decision`."""
+        `on_decision` is `MonitorShield.on_decision`; `planner`, when given, is the
+        command source instead of the settings' registered one (e.g. a user's own
+        policy, `rtaa.sim.dqn.Sb3Planner`)."""
         self.mission = mission
         self.settings = settings
         self.world = MissionEnv(mission, render_mode="rgb_array" if render else None)
@@ -240,7 +243,7 @@ class Episode:
         """The monitor and the fallback, composed (Algorithm 1)."""
         env = MonitorShield(env, self.loop, on_decision)
         self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
-        self.planner = PLANNERS[settings.planner](mission)
+        self.planner = planner if planner is not None else PLANNERS[settings.planner](mission)
         self.limit = settings.steps if settings.steps is not None else default_decisions(mission)
 
     def _monitor(self) -> Monitor:

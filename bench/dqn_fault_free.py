@@ -1,0 +1,83 @@
+"""The shipped DQN pilot's fault-free mission success (issue 11's acceptance: ≥ 0.6).
+
+Usage: python bench/dqn_fault_free.py [--planner dqn] [--seeds 0 1 ... 9]
+                                      [--monitor none] [--specs adjacent_early ...]
+                                      [--workers 1]
+
+Runs each shipped layout (specs/*.mission, the spec's own traffic) at each seed
+with no fault schedule and the registered planner `--planner` (default the
+shipped DQN, ``dqn``; ``rule`` for the rule planner beside it), through
+`rtaa.sim.runner.run_episode`, optionally guarded by `--monitor`. Prints each
+episode's outcome, then mission success per layout and overall with its Wilson
+95 % interval, and the failure causes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import NamedTuple
+
+from fallback_recovery import wilson  # the bench's one Wilson interval
+
+from rtaa.sim.runner import RunSettings, run_episode
+from rtaa.spec.compile import load_mission
+
+SPECS = Path(__file__).resolve().parent.parent / "specs"
+LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
+
+
+class Job(NamedTuple):
+    """One fault-free episode."""
+
+    spec: str
+    seed: int
+    planner: str
+    monitor: str
+
+
+def episode(job: Job) -> tuple[Job, str, int]:
+    """Run one episode: the job, its cause ("success", …, or "unfinished") and its steps."""
+    mission = load_mission(SPECS / f"{job.spec}.mission")
+    result = run_episode(
+        mission, RunSettings(seed=job.seed, planner=job.planner, monitor=job.monitor)
+    )
+    return job, result.cause or "unfinished", result.steps
+
+
+def main() -> None:
+    """Run the grid and print the success figures."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--planner", default="dqn")
+    p.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
+    p.add_argument("--monitor", default="none")
+    p.add_argument("--specs", nargs="+", default=list(LAYOUTS))
+    p.add_argument("--workers", type=int, default=1)
+    args = p.parse_args()
+    jobs = [Job(s, seed, args.planner, args.monitor) for s in args.specs for seed in args.seeds]
+    if args.workers > 1:
+        with ProcessPoolExecutor(args.workers) as pool:
+            outcomes = list(pool.map(episode, jobs))
+    else:
+        outcomes = [episode(job) for job in jobs]
+    for job, cause, steps in outcomes:
+        print(f"{job.spec:15s} seed {job.seed:3d}: {cause} after {steps} steps")
+    print(f"\nplanner {args.planner}, monitor {args.monitor}, fault-free, spec traffic")
+    for spec in args.specs:
+        causes = [c for j, c, _ in outcomes if j.spec == spec]
+        wins = causes.count("success")
+        print(f"  {spec:15s} success {wins}/{len(causes)} = {wins / len(causes):.2f}")
+    causes = [c for _, c, _ in outcomes]
+    wins, n = causes.count("success"), len(causes)
+    low, high = wilson(wins, n)
+    print(f"  {'all':15s} success {wins}/{n} = {wins / n:.2f}  "
+          f"(Wilson 95 % [{low:.2f}, {high:.2f}])")
+    failures = collections.Counter(c for c in causes if c != "success")
+    if failures:
+        print("  failures: " + ", ".join(f"{c} {k}" for c, k in failures.most_common()))
+
+
+if __name__ == "__main__":
+    main()
