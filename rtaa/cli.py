@@ -333,9 +333,11 @@ def run(
     episode = sim.Episode(mission, settings, render=video is not None, planner=source)
     outcome = _run_episode(episode, trace, video, quiet)
     kind = fallback or mission.fallback.kind
-    driver = f"policy {policy.name}" if policy is not None else f"planner {planner}"
+    # The rule planner is the default command source; any other is named first.
+    driver = f"policy {policy.name}, " if policy is not None else ""
+    driver = driver or ("" if planner == "rule" else f"planner {planner}, ")
     label = (
-        f"{mission.name} [{driver}, faults {faults}, seed {seed}, monitor {monitor}, "
+        f"{mission.name} [{driver}faults {faults}, seed {seed}, monitor {monitor}, "
         f"fallback {kind}]"
     )
     typer.echo(f"{label}: {outcome.verdict()}")
