@@ -26,9 +26,10 @@ The reward (`rtaa.sim.pilot_env.PilotReward`, per decision):
     nearness to a restricted stretch of the ego's own lane.
 
 DQN (MlpPolicy, two hidden layers of 128 ReLU units, γ = 0.95, Adam 5e-4, replay
-50k, batch 64, target update every 1,000 steps, ε 1 → 0.05 over the first 30 %
-of the steps). Training stops at --steps or after --minutes of wall time,
-whichever comes first. Every --eval-every steps the greedy policy drives 6
+50k, batch 64, one gradient step per vector step (--envs transitions), target
+update every 1,000 steps, ε 1 → 0.05 over the first 30 % of --steps).
+Training stops at --steps or after --minutes of wall time, whichever comes
+first. Every --eval-every steps the greedy policy drives 6
 fixed evaluation episodes per layout (seeds 1000–1005, the spec's traffic; not
 the acceptance seeds 0–9 of bench/dqn_fault_free.py); the network with the best
 evaluation success (the later one on a tie) is the one exported.
@@ -252,7 +253,7 @@ def main() -> None:
     vec = SubprocVecEnv(factories) if args.envs > 1 else DummyVecEnv(factories)
     model = DQN(
         "MlpPolicy", vec, learning_rate=5e-4, buffer_size=50_000, learning_starts=2_000,
-        batch_size=64, gamma=0.95, train_freq=(2, "step"), gradient_steps=1,
+        batch_size=64, gamma=0.95, train_freq=(1, "step"), gradient_steps=1,
         target_update_interval=1_000, exploration_fraction=0.3, exploration_final_eps=0.05,
         policy_kwargs={"net_arch": [128, 128]}, seed=args.seed, device="cpu", verbose=0,
     )  # fmt: skip
