@@ -178,8 +178,8 @@ def test_numpy_forward_pass_matches_a_live_sb3_policy(fixture):
     linear = [m for m in model.q_net.q_net if isinstance(m, torch.nn.Linear)]
     with torch.no_grad():
         for layer, w, b in zip(linear, network.weights, network.biases, strict=True):
-            layer.weight.copy_(torch.as_tensor(w))
-            layer.bias.copy_(torch.as_tensor(b))
+            layer.weight.copy_(torch.tensor(w))
+            layer.bias.copy_(torch.tensor(b))
     obs = fixture["observations"]
     actions, _ = model.predict(obs, deterministic=True)
     assert (network.act(obs) == actions).all()

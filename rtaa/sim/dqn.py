@@ -15,6 +15,7 @@ arbitrary code: it is done only when the caller says ``trust=True``
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import zipfile
 from dataclasses import dataclass
@@ -60,6 +61,12 @@ class QNetwork:
     """Layer biases, each (outputs,)."""
 
     def __post_init__(self) -> None:
+        # Own float32 copies, read-only: one network is shared by every planner.
+        for name in ("weights", "biases"):
+            arrays = tuple(np.array(a, dtype=np.float32) for a in getattr(self, name))
+            for a in arrays:
+                a.flags.writeable = False
+            object.__setattr__(self, name, arrays)
         if not self.weights or len(self.weights) != len(self.biases):
             raise PolicyError("a Q-network needs as many bias vectors as weight matrices (≥ 1)")
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
@@ -144,8 +151,9 @@ class QNetwork:
         return cls(weights, biases)
 
 
+@functools.cache
 def shipped_network() -> QNetwork:
-    """The Q-network shipped with rtaa (``rtaa/sim/data/dqn.npz``)."""
+    """The Q-network shipped with rtaa (``rtaa/sim/data/dqn.npz``), read once."""
     resource = importlib.resources.files("rtaa.sim") / "data" / SHIPPED
     with importlib.resources.as_file(resource) as path:
         if not path.exists():
