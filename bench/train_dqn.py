@@ -2,7 +2,7 @@
 
 Usage (needs the optional extra: pip install -e '.[learn]'):
 
-    python bench/train_dqn.py [--steps 200000] [--minutes 55] [--seed 0] [--envs 2]
+    python bench/train_dqn.py [--steps 50000] [--minutes 55] [--seed 0] [--envs 2]
                               [--out bench/out/dqn] [--export rtaa/sim/data/dqn.npz]
                               [--fixture tests/data/dqn_observations.npz]
 
@@ -66,11 +66,11 @@ EVAL_SEEDS = tuple(range(1000, 1006))
 def parse_args() -> argparse.Namespace:
     """Command-line settings."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--steps", type=int, default=200_000, help="most environment steps")
+    p.add_argument("--steps", type=int, default=50_000, help="most environment steps")
     p.add_argument("--minutes", type=float, default=55.0, help="most wall-clock minutes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--envs", type=int, default=2, help="parallel environments (processes)")
-    p.add_argument("--eval-every", type=int, default=20_000, help="steps between evaluations")
+    p.add_argument("--eval-every", type=int, default=10_000, help="steps between evaluations")
     p.add_argument("--out", type=Path, default=ROOT / "bench" / "out" / "dqn")
     p.add_argument("--export", type=Path, default=ROOT / "rtaa" / "sim" / "data" / "dqn.npz")
     p.add_argument("--fixture", type=Path, default=ROOT / "tests" / "data" / "dqn_observations.npz")

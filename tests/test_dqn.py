@@ -41,7 +41,15 @@ ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 SHIPPED = ROOT / "rtaa" / "sim" / "data" / "dqn.npz"
+PARTIAL = ROOT / "tests" / "data" / "dqn_partial.npz"
+"""Where bench/train_dqn.py's network is kept when it is not shipped (a training run that
+did not reach a competent driver): the forward pass is still tested on it."""
+NETWORK = SHIPPED if SHIPPED.exists() else PARTIAL
+"""The network the fixture was recorded with."""
 FIXTURE = ROOT / "tests" / "data" / "dqn_observations.npz"
+shipped = pytest.mark.skipif(
+    not SHIPPED.exists(), reason="no trained DQN is shipped in this tree (rtaa/sim/data/dqn.npz)"
+)
 runner = CliRunner()
 
 
@@ -146,6 +154,12 @@ def test_pilot_env_randomizes_layouts_and_traffic_and_names_its_reward_terms():
 # --- the shipped network ---------------------------------------------------------
 
 
+@pytest.fixture(scope="module")
+def network():
+    return QNetwork.load(NETWORK)
+
+
+@shipped
 def test_shipped_network_is_small_float32_and_loads_without_pickle():
     assert SHIPPED.stat().st_size <= MAX_FILE_BYTES
     with np.load(SHIPPED, allow_pickle=False) as data:
@@ -155,10 +169,9 @@ def test_shipped_network_is_small_float32_and_loads_without_pickle():
     assert network.inputs == PilotObservation(load_mission(SPECS / "adjacent_early.mission")).size
 
 
-def test_numpy_forward_pass_picks_sb3s_actions_on_recorded_observations(fixture):
+def test_numpy_forward_pass_picks_sb3s_actions_on_recorded_observations(fixture, network):
     """The fixture holds observations the trained policy met, with the Q-values and actions
     Stable-Baselines3 computed for them at export time (bench/train_dqn.py)."""
-    network = shipped_network()
     obs = fixture["observations"]
     assert len(obs) >= 1000
     np.testing.assert_allclose(network.q_values(obs), fixture["q_values"], rtol=1e-4, atol=1e-4)
@@ -166,7 +179,7 @@ def test_numpy_forward_pass_picks_sb3s_actions_on_recorded_observations(fixture)
     assert len(np.unique(fixture["actions"])) > 1
 
 
-def test_numpy_forward_pass_matches_a_live_sb3_policy(fixture):
+def test_numpy_forward_pass_matches_a_live_sb3_policy(fixture, network):
     torch = pytest.importorskip("torch", reason="the live comparison needs rtaa[learn] (torch)")
     sb3 = pytest.importorskip(
         "stable_baselines3", reason="the live comparison needs rtaa[learn] (Stable-Baselines3)"
@@ -174,7 +187,6 @@ def test_numpy_forward_pass_matches_a_live_sb3_policy(fixture):
     missions = [load_mission(SPECS / "adjacent_early.mission")]
     model = sb3.DQN("MlpPolicy", PilotEnv(missions), policy_kwargs={"net_arch": [128, 128]},
                     learning_starts=10**9, seed=0, device="cpu")  # fmt: skip
-    network = shipped_network()
     linear = [m for m in model.q_net.q_net if isinstance(m, torch.nn.Linear)]
     with torch.no_grad():
         for layer, w, b in zip(linear, network.weights, network.biases, strict=True):
@@ -208,10 +220,10 @@ def test_a_network_for_other_spaces_is_refused(adjacent):
 # --- the planner ---------------------------------------------------------------------
 
 
-def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent):
+def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent, network):
     assert PLANNERS["dqn"] is DqnPlanner
     env = MissionEnv(adjacent, seed=0)
-    dqn, rule = DqnPlanner(adjacent), RulePlanner(adjacent)
+    dqn, rule = DqnPlanner(adjacent, network), RulePlanner(adjacent)
     differ = 0
     for _ in range(15):
         s = env.world_state()
@@ -222,12 +234,10 @@ def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent):
     assert differ > 0
 
 
-def test_dqn_episode_guarded_by_rtaa_runs():
+def test_dqn_episode_guarded_by_rtaa_runs(network):
     mission = load_mission(SPECS / "adjacent_early.mission")
-    settings = RunSettings(
-        schedule="checkpoint_persistent", seed=0, steps=4, monitor="rtaa", planner="dqn"
-    )
-    result = Episode(mission, settings).run()
+    settings = RunSettings(schedule="checkpoint_persistent", seed=0, steps=4, monitor="rtaa")
+    result = Episode(mission, settings, planner=DqnPlanner(mission, network)).run()
     assert result.steps == 4
     assert all(isinstance(r.nominal, Command) for r in result.records)
     assert all(r.decision is not None for r in result.records)
@@ -267,6 +277,7 @@ def test_cli_help_warns_that_a_policy_runs_code():
     assert "--trust" in result.output and "arbitrary code" in " ".join(result.output.split())
 
 
+@shipped
 def test_cli_runs_the_dqn_guarded_by_rtaa():
     result = runner.invoke(app, ["run", str(SPECS / "adjacent_early.mission"), "--planner", "dqn",
                                  "--faults", "checkpoint_persistent", "--monitor", "rtaa",
@@ -287,15 +298,23 @@ def test_a_trusted_sb3_model_drives(adjacent, tmp_path):
     assert isinstance(command, Command) and 0 <= command.target_lane <= 2
 
 
-def test_the_shipped_dqn_drives_without_importing_torch():
+def test_the_dqn_drives_without_importing_torch():
+    """What `rtaa run --planner dqn` loads: rtaa's numpy forward pass, not torch."""
     code = (
         "import sys\n"
-        "from rtaa.sim.planner import PLANNERS\n"
+        "from rtaa.sim.dqn import DqnPlanner, QNetwork\n"
         "from rtaa.sim import MissionEnv\n"
         "from rtaa.spec.compile import load_mission\n"
         f"m = load_mission({str(SPECS / 'adjacent_early.mission')!r})\n"
         "env = MissionEnv(m, seed=0)\n"
-        "PLANNERS['dqn'](m).plan(env.world_state())\n"
+        f"DqnPlanner(m, QNetwork.load({str(NETWORK)!r})).plan(env.world_state())\n"
         "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+@pytest.mark.skipif(SHIPPED.exists(), reason="a trained DQN is shipped in this tree")
+def test_without_a_shipped_dqn_the_cli_says_so():
+    result = runner.invoke(app, ["run", str(SPECS / "adjacent_early.mission"), "--planner", "dqn",
+                                 "-q"])  # fmt: skip
+    assert result.exit_code == 2 and "no trained DQN is shipped" in result.output

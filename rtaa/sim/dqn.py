@@ -157,7 +157,10 @@ def shipped_network() -> QNetwork:
     resource = importlib.resources.files("rtaa.sim") / "data" / SHIPPED
     with importlib.resources.as_file(resource) as path:
         if not path.exists():
-            raise PolicyError(f"the shipped DQN {SHIPPED} is missing from the installed rtaa")
+            raise PolicyError(
+                f"no trained DQN is shipped with this rtaa (rtaa/sim/data/{SHIPPED}); train one "
+                "with bench/train_dqn.py (needs rtaa[learn]), or drive with --policy PATH --trust"
+            )
         return QNetwork.load(path)
 
 
