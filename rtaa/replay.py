@@ -15,9 +15,7 @@ states from there on.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
-import inspect
 import json
 import math
 from dataclasses import dataclass
@@ -26,7 +24,7 @@ from typing import Any
 
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
-from rtaa.monitor.base import Decision, Monitor, Violation, make_monitor, registered
+from rtaa.monitor.base import Decision, Monitor, Violation, monitor_for, registered
 from rtaa.sim.trace import SCHEMA, decision_json, decode_input
 from rtaa.spec.compile import check_file
 from rtaa.spec.diagnostics import RtaaError
@@ -245,13 +243,7 @@ def _monitor(mission: Mission, settings: Settings) -> Monitor:
     """The monitor as `rtaa.sim.runner.Episode` builds it (H overrides the spec's)."""
     if settings.monitor not in registered():
         raise ReplayError(f"no monitor named {settings.monitor!r} is registered", usage=True)
-    judged = dataclasses.replace(
-        mission, monitor=dataclasses.replace(mission.monitor, horizon=settings.horizon)
-    )
-    factory = registered()[settings.monitor]
-    if settings.traffic is not None and "traffic" in inspect.signature(factory).parameters:
-        return make_monitor(settings.monitor, judged, traffic=settings.traffic)
-    return make_monitor(settings.monitor, judged)
+    return monitor_for(settings.monitor, mission, settings.horizon, settings.traffic)
 
 
 def _decide(monitor: Monitor, inp: MonitorInput, u: Command) -> Decision:

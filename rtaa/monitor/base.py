@@ -15,7 +15,9 @@ corrects the command itself (ORCA's adjusted velocity): its
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar, Literal
@@ -126,3 +128,18 @@ def make_monitor(name: str, mission: Mission, **options: object) -> Monitor:
     """A new monitor of the registered kind `name` for `mission`."""
     registered()
     return MONITORS.lookup(name)(mission, **options)
+
+
+def monitor_for(
+    name: str, mission: Mission, horizon: int | None = None, traffic: str | None = None
+) -> Monitor:
+    """`make_monitor` as a run asks for it: `horizon` (None: the spec's) overrides the
+    mission's H for the monitor alone, and `traffic` reaches the monitors that take a
+    traffic model (the others ignore it)."""
+    if horizon is not None:
+        mission = dataclasses.replace(
+            mission, monitor=dataclasses.replace(mission.monitor, horizon=horizon))
+    registered()  # the shipped monitors, imported on first use
+    if traffic is not None and "traffic" in inspect.signature(MONITORS.lookup(name)).parameters:
+        return make_monitor(name, mission, traffic=traffic)
+    return make_monitor(name, mission)

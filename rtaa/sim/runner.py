@@ -12,8 +12,6 @@ plans and steps. Used by ``rtaa run`` and by the benches.
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, cast
@@ -27,7 +25,7 @@ from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
-from rtaa.monitor.base import Monitor, make_monitor, registered
+from rtaa.monitor.base import Monitor, monitor_for, registered
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS, Planner
@@ -247,16 +245,9 @@ class Episode:
         self.limit = settings.steps if settings.steps is not None else default_decisions(mission)
 
     def _monitor(self) -> Monitor:
-        name, horizon = self.settings.monitor, self.settings.horizon
-        mission = self.mission
-        if horizon is not None:  # the monitor alone looks H steps ahead; the world is unchanged
-            mission = dataclasses.replace(
-                mission, monitor=dataclasses.replace(mission.monitor, horizon=horizon)
-            )
-        traffic = self.settings.traffic
-        if traffic is not None and "traffic" in inspect.signature(registered()[name]).parameters:
-            return make_monitor(name, mission, traffic=traffic)
-        return make_monitor(name, mission)
+        # The monitor alone looks H steps ahead; the world is unchanged.
+        settings = self.settings
+        return monitor_for(settings.monitor, self.mission, settings.horizon, settings.traffic)
 
     def _fallback(self, monitor: Monitor) -> Fallback:
         """The settings' fallback, else the mission's, predicting the other vehicles as
