@@ -334,3 +334,32 @@ def test_behind_its_plans_the_mpc_offers_held_commands_for_the_loop_to_check():
     assert held[0].command.target_speed == road.speed_limit and held[-1].command.target_speed == 0
     off = _mpc(LAYOUTS[0], held_commands=False).solve(inp)
     assert all(a.status == "ok" for a in off.alternatives)
+
+
+# --- the run's deadline reaches the fallback's search ------------------------------
+
+
+@pytest.mark.parametrize("deadline", [math.inf, 0.5])
+def test_the_runs_deadline_is_the_mpc_fallbacks_so_a_campaign_does_not_depend_on_load(deadline):
+    # The MPC stops searching (emergency) at its own deadline; a campaign runs with
+    # deadline = inf so that its records do not depend on the machine's load, which
+    # holds only if the run's deadline reaches the fallback as well as the loop.
+    from rtaa.sim.runner import Episode, RunSettings
+
+    settings = RunSettings(monitor="rtaa", fallback="mpc", traffic="nominal", deadline=deadline)
+    episode = Episode(_mission(LAYOUTS[0]), settings)
+    assert episode.loop.deadline == deadline
+    assert episode.loop.fallback.settings.deadline == deadline
+
+
+def test_without_a_run_deadline_the_mpc_keeps_the_missions():
+    from rtaa.sim.runner import Episode, RunSettings
+
+    mission = _mission(LAYOUTS[0])
+    episode = Episode(mission, RunSettings(monitor="rtaa", fallback="mpc", traffic="nominal"))
+    assert episode.loop.fallback.settings.deadline == mission.fallback.deadline
+
+
+def test_the_conservative_fallback_takes_no_deadline_and_make_fallback_gives_it_none():
+    fallback = make_fallback("conservative", _mission(LAYOUTS[0]), deadline=0.0)
+    assert not fallback.takes_deadline and MPCFallback.takes_deadline

@@ -87,6 +87,9 @@ class Fallback(ABC):
 
     name: ClassVar[str] = ""
     """The name it is registered under."""
+    takes_deadline: ClassVar[bool] = False
+    """Whether it accepts a ``deadline`` option (a wall-clock budget it stops searching
+    at); `make_fallback` hands it the run's."""
 
     def __init__(self, mission: Mission, traffic: TrafficBounds | str | None = None) -> None:
         self.mission = mission
@@ -114,9 +117,20 @@ register_fallback = FALLBACKS.register
 
 
 def make_fallback(
-    name: str, mission: Mission, traffic: TrafficBounds | str | None = None, **options: object
+    name: str,
+    mission: Mission,
+    traffic: TrafficBounds | str | None = None,
+    *,
+    deadline: float | None = None,
+    **options: object,
 ) -> Fallback:
     """A new fallback of the registered kind `name` for `mission`, predicting the other
     vehicles with `traffic` (a `TrafficBounds`, a name of `TRAFFIC_MODELS`, or None for
-    the default)."""
-    return FALLBACKS.lookup(name)(mission, traffic, **options)
+    the default). `deadline` is the run's wall-clock budget for one solve, s (the
+    assurance loop's; None: the mission's): a fallback that `takes_deadline` stops
+    searching at it, so that a run whose loop does not enforce a deadline
+    (``math.inf``) does not depend on the machine's load through its fallback either."""
+    kind = FALLBACKS.lookup(name)
+    if deadline is not None and kind.takes_deadline:
+        options = {"deadline": deadline, **options}
+    return kind(mission, traffic, **options)

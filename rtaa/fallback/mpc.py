@@ -154,6 +154,8 @@ class MPCFallback(Fallback):
     horizon, step and deadline default to the mission's fallback block.
     """
 
+    takes_deadline = True
+
     def __init__(
         self, mission: Mission, traffic: TrafficBounds | str | None = None, **options: object
     ) -> None:

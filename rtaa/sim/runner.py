@@ -255,7 +255,8 @@ class Episode:
         kind = self.settings.fallback or self.mission.fallback.kind
         traffic = getattr(monitor, "traffic", None) or self.settings.traffic
         # The monitor's mission: its horizon (H may be overridden) is what plans are checked over.
-        return make_fallback(kind, monitor.mission, traffic=traffic)
+        deadline = self.settings.deadline
+        return make_fallback(kind, monitor.mission, traffic=traffic, deadline=deadline)
 
     def render(self) -> np.ndarray:
         """The current frame (needs ``render=True``)."""
