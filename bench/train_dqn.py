@@ -3,13 +3,18 @@
 Usage (needs the optional extra: pip install -e '.[learn]'):
 
     python bench/train_dqn.py [--steps 50000] [--minutes 55] [--seed 0] [--envs 2]
+                              [--simulation-frequency 5] [--traffic-scales 1 1.5]
                               [--out bench/out/dqn] [--export rtaa/sim/data/dqn.npz]
                               [--fixture tests/data/dqn_observations.npz]
 
 The world: `rtaa.sim.pilot_env.PilotEnv` over the three shipped layouts
 (specs/adjacent_early, opposite_late, staggered_mid), each episode drawing a
-layout, a world seed and a traffic scale of ×1 or ×2 the spec's vehicle count
-from the env's generator (seeded with --seed + env index). The pilot's spaces
+layout, a world seed and a traffic scale (--traffic-scales: ×1 or ×1.5 the spec's
+vehicle count) from the env's generator (seeded with --seed + env index). The
+training world is simulated at --simulation-frequency (5 Hz: 5 frames per 1 s
+decision instead of the spec's 15, as highway-env's own ``highway-fast-v0`` trains
+3× faster); every evaluation, and so the choice of the exported network, drives
+the spec's own world (15 Hz). The pilot's spaces
 are `rtaa.sim.policy`'s: 63 normalised observations (ego, the 8 nearest
 vehicles' kinematics, next checkpoint, goal, budget left, restricted stretches
 ahead per lane) and 12 discrete commands (lane −1/0/+1 × 4 speed levels).
@@ -26,10 +31,10 @@ The reward (`rtaa.sim.pilot_env.PilotReward`, per decision):
     nearness to a restricted stretch of the ego's own lane.
 
 DQN (MlpPolicy, two hidden layers of 128 ReLU units, γ = 0.95, Adam 5e-4, replay
-50k, batch 64, one gradient step per vector step (--envs transitions), target
+100k, batch 64, one gradient step per vector step (--envs transitions), target
 update every 1,000 steps, ε 1 → 0.05 over the first 30 % of --steps).
 Training stops at --steps or after --minutes of wall time, whichever comes
-first. Every --eval-every steps the greedy policy drives 6
+first. Every --eval-every steps (25,000) the greedy policy drives 6
 fixed evaluation episodes per layout (seeds 1000–1005, the spec's traffic; not
 the acceptance seeds 0–9 of bench/dqn_fault_free.py); the network with the best
 evaluation success (the later one on a tie) is the one exported.
@@ -70,30 +75,41 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--minutes", type=float, default=55.0, help="most wall-clock minutes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--envs", type=int, default=2, help="parallel environments (processes)")
-    p.add_argument("--eval-every", type=int, default=10_000, help="steps between evaluations")
+    p.add_argument("--eval-every", type=int, default=25_000, help="steps between evaluations")
     p.add_argument("--out", type=Path, default=ROOT / "bench" / "out" / "dqn")
     p.add_argument("--export", type=Path, default=ROOT / "rtaa" / "sim" / "data" / "dqn.npz")
     p.add_argument("--fixture", type=Path, default=ROOT / "tests" / "data" / "dqn_observations.npz")
     p.add_argument("--fixture-size", type=int, default=1200)
+    p.add_argument("--simulation-frequency", type=float, default=5.0,
+                   help="training world's frames per second (evaluation uses the spec's)")
+    p.add_argument("--traffic-scales", type=float, nargs="+", default=[1.0, 1.5],
+                   help="multiples of the spec's vehicle count drawn per training episode")
     return p.parse_args()
 
 
-def missions() -> list[Any]:
-    """The three shipped layouts, compiled."""
+def missions(frequency: float | None = None) -> list[Any]:
+    """The three shipped layouts, compiled; with `frequency`, simulated at that many Hz
+    (a training world, as highway-env's ``highway-fast-v0``: fewer frames per decision)."""
+    from dataclasses import replace
+
     from rtaa.spec.compile import load_mission
 
-    return [load_mission(SPECS / f"{name}.mission") for name in LAYOUTS]
+    loaded = [load_mission(SPECS / f"{name}.mission") for name in LAYOUTS]
+    if frequency is None:
+        return loaded
+    return [replace(m, simulation=replace(m.simulation, frequency=frequency)) for m in loaded]
 
 
-def make_env(seed: int) -> Any:
-    """A monitored `PilotEnv` factory over the layouts, traffic ×1 and ×2, seeded."""
+def make_env(seed: int, frequency: float, scales: tuple[float, ...]) -> Any:
+    """A monitored `PilotEnv` factory over the layouts at `frequency` Hz and traffic `scales`,
+    seeded."""
 
     def build() -> Any:
         from stable_baselines3.common.monitor import Monitor
 
         from rtaa.sim.pilot_env import PilotEnv
 
-        env = PilotEnv(missions(), traffic_scales=(1.0, 2.0))
+        env = PilotEnv(missions(frequency), traffic_scales=scales)
         env.reset(seed=seed)
         env.action_space.seed(seed)
         return Monitor(env, info_keywords=("success", "cause"))
@@ -249,10 +265,13 @@ def main() -> None:
 
     torch.set_num_threads(1)  # one core per process: the envs take the others
     args.out.mkdir(parents=True, exist_ok=True)
-    factories = [make_env(args.seed + i) for i in range(args.envs)]
+    scales = tuple(args.traffic_scales)
+    factories = [
+        make_env(args.seed + i, args.simulation_frequency, scales) for i in range(args.envs)
+    ]
     vec = SubprocVecEnv(factories) if args.envs > 1 else DummyVecEnv(factories)
     model = DQN(
-        "MlpPolicy", vec, learning_rate=5e-4, buffer_size=50_000, learning_starts=2_000,
+        "MlpPolicy", vec, learning_rate=5e-4, buffer_size=100_000, learning_starts=2_000,
         batch_size=64, gamma=0.95, train_freq=(1, "step"), gradient_steps=1,
         target_update_interval=1_000, exploration_fraction=0.3, exploration_final_eps=0.05,
         policy_kwargs={"net_arch": [128, 128]}, seed=args.seed, device="cpu", verbose=0,
