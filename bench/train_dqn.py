@@ -26,6 +26,9 @@ The reward (`rtaa.sim.pilot_env.PilotReward`, per decision):
   − 2.0 on a collision or a restricted entry, − 1.5 on any other failure
     (missed checkpoint, deadline, order, time or fuel budget, off-road)
   − 0.5 × fraction of the fuel budget burnt                 (budget)
+  − 2.0 × fraction of the time budget used                  (budget: with the
+    progress term, a decision gains exactly when the ego is on the pace that
+    reaches the goal within the time budget)
   + γΦ(s′) − Φ(s), a potential-based shaping (it leaves the optimal policy as it
     is): Φ charges the lane distance to the next checkpoint as it nears, and
     nearness to a restricted stretch of the ego's own lane.

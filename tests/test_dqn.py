@@ -147,8 +147,14 @@ def test_pilot_env_randomizes_layouts_and_traffic_and_names_its_reward_terms():
     assert {m for m, _ in seen} == set(LAYOUTS) and {v for _, v in seen} == {15, 30}
     _, reward, _, _, info = env.step(4)
     terms = info["reward_terms"]
-    assert set(terms) == {"progress", "checkpoint", "success", "failure", "fuel", "shaping"}
+    assert set(terms) == {
+        "progress", "checkpoint", "success", "failure", "fuel", "time", "shaping"
+    }
     assert math.isclose(reward, sum(terms.values())) and terms["progress"] > 0
+    # The time term charges the decision's share of the time budget.
+    mission = env.mission
+    share = mission.monitor.step / mission.budget.time
+    assert math.isclose(terms["time"], -env.reward_terms.time * share)
 
 
 # --- the shipped network ---------------------------------------------------------

@@ -41,6 +41,12 @@ class PilotReward:
     - failure: −`hazard` for a collision or a restricted entry, −`failure` for any
       other failure (missed checkpoint, deadline, order, budget, off-road);
     - fuel: −`fuel` × the fraction of the fuel budget burnt in the decision;
+    - time: −`time` × the fraction of the time budget the decision took. With
+      `time` = `progress`, a decision's progress and time terms sum to a gain
+      exactly when the ego covers ground faster than the pace that reaches the
+      goal on the budget (start-to-goal distance / time budget): the budget's
+      pressure is felt at every decision, not only in the discounted failure
+      at its end;
     - shaping: γ·Φ(s′) − Φ(s) (potential-based, so it leaves the optimal policy
       unchanged; Φ = 0 at the end of an episode), with
       Φ(s) = −`lane_shaping` · |lane − the next checkpoint's lane| / 3 · u
@@ -55,6 +61,7 @@ class PilotReward:
     hazard: float = 2.0
     failure: float = 1.5
     fuel: float = 0.5
+    time: float = 2.0
     lane_shaping: float = 1.0
     restricted_shaping: float = 1.0
     gamma: float = 0.95
@@ -153,7 +160,7 @@ class PilotEnv(gymnasium.Env[np.ndarray, np.int64]):
         self._state = after
         failed = terminated and not info["success"]
         visited = len(after.visited)
-        fuel_budget = mission.budget.fuel
+        fuel_budget, time_budget = mission.budget.fuel, mission.budget.time
         end = terminated or truncated
         phi_after = 0.0 if end else rw.potential(mission, after)
         terms = {
@@ -162,6 +169,7 @@ class PilotEnv(gymnasium.Env[np.ndarray, np.int64]):
             "success": rw.success * float(info["success"]),
             "failure": -(rw.hazard if info["cause"] in _FAILURES else rw.failure) * failed,
             "fuel": -rw.fuel * (after.fuel - before.fuel) / fuel_budget if fuel_budget else 0.0,
+            "time": -rw.time * (after.time - before.time) / time_budget if time_budget else 0.0,
             "shaping": rw.gamma * phi_after - rw.potential(mission, before),
         }
         self._visited, self._progress = visited, info["progress"]
