@@ -319,8 +319,14 @@ def test_the_dqn_drives_without_importing_torch():
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
-@pytest.mark.skipif(SHIPPED.exists(), reason="a trained DQN is shipped in this tree")
-def test_without_a_shipped_dqn_the_cli_says_so():
-    result = runner.invoke(app, ["run", str(SPECS / "adjacent_early.mission"), "--planner", "dqn",
-                                 "-q"])  # fmt: skip
+def test_without_a_shipped_dqn_the_cli_says_so(monkeypatch):
+    import rtaa.sim.dqn as dqn
+
+    monkeypatch.setattr(dqn, "SHIPPED", "absent.npz")  # an install without the weights
+    dqn.shipped_network.cache_clear()
+    try:
+        result = runner.invoke(app, ["run", str(SPECS / "adjacent_early.mission"), "--planner",
+                                     "dqn", "-q"])  # fmt: skip
+    finally:
+        dqn.shipped_network.cache_clear()
     assert result.exit_code == 2 and "no trained DQN is shipped" in result.output
