@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass
 from typing import Literal
 
+from rtaa.errors import ConfigError
 from rtaa.fallback import EmergencyLaw, Fallback, FallbackResult
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput, input_is_finite
@@ -102,7 +103,7 @@ class AssuranceLoop:
         self.deadline = mission.fallback.deadline if deadline is None else float(deadline)
         """The fallback's wall-clock budget, s."""
         if not self.deadline >= 0:
-            raise ValueError(f"the fallback deadline must be ≥ 0 s, found {self.deadline}")
+            raise ConfigError(f"the fallback deadline must be ≥ 0 s, found {self.deadline}")
         self.emergency_law = EmergencyLaw(mission)
         """The law that runs when nothing verified can: brake in lane to a safe gap."""
 

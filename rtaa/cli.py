@@ -23,6 +23,7 @@ from typing import Annotated, Any
 import typer
 
 from rtaa.bench.cli import bench_app
+from rtaa.errors import SpecError, did_you_mean
 from rtaa.outputs import (
     environment_message,
     interrupted_message,
@@ -32,7 +33,7 @@ from rtaa.outputs import (
 )
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import CheckResult, check_file
-from rtaa.spec.diagnostics import SpecError, did_you_mean, render
+from rtaa.spec.diagnostics import render
 from rtaa.spec.dot import to_dot
 from rtaa.spec.feasibility import Progress, lower_bound
 from rtaa.spec.format import format_text

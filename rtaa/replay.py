@@ -22,12 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rtaa.errors import RtaaError
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import Decision, Monitor, Violation, monitor_for, registered
 from rtaa.sim.trace import SCHEMA, decision_json, decode_input
 from rtaa.spec.compile import check_file
-from rtaa.spec.diagnostics import RtaaError
 from rtaa.spec.mission import Mission
 
 __all__ = [
@@ -127,8 +127,8 @@ def _verdict(d: dict[str, Any] | None) -> str:
 
 def check_options(monitor: str | None, horizon: int | None, traffic: str | None) -> str | None:
     """Why these ``rtaa replay`` options are unusable (a usage error), or None."""
+    from rtaa.errors import did_you_mean
     from rtaa.model.reachable import TRAFFIC_MODELS
-    from rtaa.spec.diagnostics import did_you_mean
     from rtaa.spec.limits import MAX_HORIZON
 
     if horizon is not None and not 1 <= horizon <= MAX_HORIZON:

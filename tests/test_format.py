@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from rtaa.errors import SpecError
 from rtaa.spec import ast
-from rtaa.spec.diagnostics import SpecError
 from rtaa.spec.format import format_formula, format_pattern, format_spec, format_text
 from rtaa.spec.parser import parse_text
 

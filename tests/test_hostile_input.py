@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from rtaa.errors import SpecError
 from rtaa.spec.compile import check_text
-from rtaa.spec.diagnostics import SpecError, render
+from rtaa.spec.diagnostics import render
 from rtaa.spec.limits import LIMITS
 from rtaa.spec.parser import decode_source
 

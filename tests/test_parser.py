@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
+from rtaa.errors import SpecError
 from rtaa.spec import ast
-from rtaa.spec.diagnostics import Diagnostic, SpecError
+from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.parser import parse_text
 
 Q = ast.Quantity

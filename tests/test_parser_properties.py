@@ -16,8 +16,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from rtaa.errors import SpecError
 from rtaa.spec import ast
-from rtaa.spec.diagnostics import SpecError
 from rtaa.spec.format import format_spec, format_text
 from rtaa.spec.parser import KEYWORDS, parse_text
 from rtaa.testing.ast import formulas, mission_decls, patterns, spec_files

@@ -19,17 +19,15 @@ from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Any, ParamSpec, TypeVar
 
-__all__ = ["EXECUTORS", "ExecutorUnavailable", "RayExecutor", "SerialExecutor", "make_executor"]
+from rtaa.errors import ExecutorUnavailable, UnknownName
+
+__all__ = ["EXECUTORS", "RayExecutor", "SerialExecutor", "make_executor"]
 
 P = ParamSpec("P")
 T = TypeVar("T")
 
 EXECUTORS = ("serial", "process", "ray")
 """The executor names ``--executor`` takes."""
-
-
-class ExecutorUnavailable(RuntimeError):
-    """Raised when the asked executor cannot start (Ray not installed, no cluster there)."""
 
 
 class SerialExecutor(Executor):
@@ -84,7 +82,7 @@ class RayExecutor(Executor):
 
 
 def make_executor(name: str, jobs: int = 1, address: str | None = None) -> Executor:
-    """The executor called `name` (`EXECUTORS`) with `jobs` workers; ValueError for an
+    """The executor called `name` (`EXECUTORS`) with `jobs` workers; `UnknownName` for an
     unknown name, `ExecutorUnavailable` when it cannot start."""
     if name == "serial":
         return SerialExecutor()
@@ -93,4 +91,4 @@ def make_executor(name: str, jobs: int = 1, address: str | None = None) -> Execu
                                    mp_context=multiprocessing.get_context("spawn"))
     if name == "ray":
         return RayExecutor(jobs, address)
-    raise ValueError(f"unknown executor {name!r} (known: {', '.join(EXECUTORS)})")
+    raise UnknownName("executor", name, EXECUTORS, "known")

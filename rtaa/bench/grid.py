@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from rtaa.bench.methods import METHODS
+from rtaa.errors import CampaignError
 from rtaa.model.reachable import DEFAULT_TRAFFIC, TRAFFIC_MODELS
 from rtaa.spec.compile import check_text
 from rtaa.spec.diagnostics import Severity, render
@@ -42,7 +43,6 @@ __all__ = [
     "DENSITIES",
     "SHIPPED_LAYOUTS",
     "Campaign",
-    "CampaignError",
     "RolloutKey",
     "SpecSource",
     "load_campaign",
@@ -60,10 +60,6 @@ DENSITIES: dict[str, float] = {"nominal": 1.0, "dense": 2.0}
 
 FAULT_TYPES = ("checkpoint", "restricted", "infeasibility")
 DURATIONS = ("persistent", "partial")
-
-
-class CampaignError(ValueError):
-    """Raised when a campaign's grid or file is invalid (the message says how)."""
 
 
 @dataclass(frozen=True)

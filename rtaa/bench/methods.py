@@ -26,6 +26,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rtaa.errors import UnknownName
+
 __all__ = ["METHODS", "Method", "lookup_method"]
 
 
@@ -67,8 +69,8 @@ METHODS: dict[str, Method] = {
 
 
 def lookup_method(name: str) -> Method:
-    """The method registered as `name`; KeyError naming the registered ones."""
+    """The method registered as `name`; `UnknownName` naming the registered ones."""
     try:
         return METHODS[name]
     except KeyError:
-        raise KeyError(f"no method named {name!r}; registered: {', '.join(METHODS)}") from None
+        raise UnknownName("method", name, list(METHODS)) from None

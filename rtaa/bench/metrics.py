@@ -37,6 +37,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from rtaa.errors import ReportError
+
 __all__ = [
     "Detection",
     "FalseRejections",
@@ -114,9 +116,9 @@ class FalseRejections:
 
 def false_rejections(steps: Sequence[Step]) -> FalseRejections:
     """FRR's numerator and denominator over one fault-free rollout's decisions; raises
-    ValueError when a decision was not labelled (FRR needs every label)."""
+    ReportError when a decision was not labelled (FRR needs every label)."""
     if any(s.label is None for s in steps):
-        raise ValueError("FRR needs the oracle's label of every decision")
+        raise ReportError("FRR needs the oracle's label of every decision")
     admissible = [s for s in steps if s.label == "admissible"]
     return FalseRejections(len(admissible), sum(s.rejected is not None for s in admissible))
 

@@ -36,10 +36,11 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from rtaa.errors import ReportError
+
 __all__ = [
     "FAILURE_CATEGORIES",
     "Records",
-    "ReportError",
     "check_records",
     "failure_categories",
     "load_records",
@@ -67,11 +68,6 @@ MEASURED = ("success", "cause", "steps", "restricted", "platform_violation", "re
 
 NESTED = {"timing": ("wall_s", "sim_s", "monitor_s", "fallback_s", "oracle_s", "cpu_s"),
           "detection": ("eligible", "detected", "late"), "frr": ("admissible", "rejected")}
-
-
-class ReportError(ValueError):
-    """Raised when records cannot make a report: none, a corrupt ``rollouts.jsonl``,
-    or a record without a field the report reads (the message says which)."""
 
 
 class Records(list[dict[str, Any]]):
@@ -137,9 +133,9 @@ def check_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def failure_categories(record: dict[str, Any]) -> list[str]:
     """The failure categories of one failed record, in `FAILURE_CATEGORIES` order
-    (definitions in the module docstring); ValueError for a successful or errored one."""
+    (definitions in the module docstring); ReportError for a successful or errored one."""
     if record.get("error") is not None or record.get("success") is not False:
-        raise ValueError(f"the record {record.get('id')!r} is not a failed rollout")
+        raise ReportError(f"the record {record.get('id')!r} is not a failed rollout")
     found = record.get("detection")
     checks = (
         bool(record["platform_violation"]),

@@ -37,7 +37,6 @@ from rtaa.bench.methods import METHODS
 from rtaa.bench.records import (
     FAILURE_CATEGORIES,
     Records,
-    ReportError,
     check_records,
     failure_categories,
     load_records,
@@ -48,7 +47,6 @@ from rtaa.bench.tables import Cell, Column, Table
 __all__ = [
     "Records",
     "Report",
-    "ReportError",
     "baseline_table",
     "build_report",
     "detection",

@@ -24,6 +24,8 @@ from typing import Literal
 
 from scipy import stats
 
+from rtaa.errors import ConfigError
+
 __all__ = ["CONFIDENCE", "Estimate", "mean_interval", "proportion"]
 
 CONFIDENCE = 0.95
@@ -61,10 +63,10 @@ class Estimate:
 
 
 def proportion(k: int, n: int) -> Estimate:
-    """k / n with its Wilson interval; an empty estimate when n = 0 (ValueError unless
+    """k / n with its Wilson interval; an empty estimate when n = 0 (`ConfigError` unless
     0 ≤ k ≤ n)."""
     if not 0 <= k <= n:
-        raise ValueError(f"a proportion needs 0 ≤ k ≤ n, found k={k}, n={n}")
+        raise ConfigError(f"a proportion needs 0 ≤ k ≤ n, found k={k}, n={n}")
     if n == 0:
         return Estimate(None, None, None, 0, "wilson", 0)
     ci = stats.binomtest(k, n).proportion_ci(confidence_level=CONFIDENCE, method="wilson")

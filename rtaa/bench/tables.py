@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from rtaa.bench.stats import EMPTY, Estimate
+from rtaa.errors import ReportError, UnknownName
 
 __all__ = ["Cell", "Column", "Table"]
 
@@ -50,18 +51,18 @@ class Table:
     def __post_init__(self) -> None:
         for i, row in enumerate(self.rows):
             if len(row) != len(self.columns):
-                raise ValueError(f"table {self.name}: row {i} has {len(row)} cells, "
+                raise ReportError(f"table {self.name}: row {i} has {len(row)} cells, "
                                  f"found {len(self.columns)} columns")
             for column, cell in zip(self.columns, row, strict=True):
                 if isinstance(cell, Estimate) and not column.estimate:
-                    raise ValueError(f"table {self.name}: an estimate in the column "
+                    raise ReportError(f"table {self.name}: an estimate in the column "
                                      f"{column.name!r}, which is not an estimate column")
 
     def column(self, name: str) -> list[Cell]:
-        """The cells of the column named `name`, top to bottom; KeyError naming the columns."""
+        """The cells of the column named `name`, top to bottom; `UnknownName` naming the columns."""
         names = [c.name for c in self.columns]
         if name not in names:
-            raise KeyError(f"table {self.name} has no column {name!r} (has: {', '.join(names)})")
+            raise UnknownName("column", name, names, f"in table {self.name}")
         i = names.index(name)
         return [row[i] for row in self.rows]
 

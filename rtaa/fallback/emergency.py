@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.fallback.base import physical_state_is_finite
 from rtaa.model.command import Command
 from rtaa.model.platform import lane_index
@@ -75,9 +76,9 @@ class TimeGapSettings:
 
     def __post_init__(self) -> None:
         if not self.min_time_gap > 0:
-            raise ValueError(f"min_time_gap must be positive, found {self.min_time_gap} s")
+            raise ConfigError(f"min_time_gap must be positive, found {self.min_time_gap} s")
         if not self.min_gap >= 0:
-            raise ValueError(f"min_gap must be ≥ 0, found {self.min_gap} m")
+            raise ConfigError(f"min_gap must be ≥ 0, found {self.min_gap} m")
 
 
 class EmergencyLaw:

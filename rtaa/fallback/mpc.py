@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.fallback.base import Fallback, FallbackResult, physical_state_is_finite, register_fallback
 from rtaa.fallback.emergency import EmergencyLaw
 from rtaa.fallback.lane_plans import LanePlan, MissionLanes
@@ -114,22 +115,22 @@ class MPCSettings:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
-            raise ValueError(f"MPC horizon must be an integer ≥ 1, found {self.horizon!r}")
+            raise ConfigError(f"MPC horizon must be an integer ≥ 1, found {self.horizon!r}")
         for name in ("step", "max_acceleration", "max_braking"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"MPC {name} must be positive, found {getattr(self, name)}")
+                raise ConfigError(f"MPC {name} must be positive, found {getattr(self, name)}")
         for name in ("margin", "ttc_margin"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
-                raise ValueError(f"MPC {name} must be finite and ≥ 0, found {value}")
+                raise ConfigError(f"MPC {name} must be finite and ≥ 0, found {value}")
         if not self.deadline >= 0:
-            raise ValueError(f"MPC deadline must be ≥ 0, found {self.deadline} s")
+            raise ConfigError(f"MPC deadline must be ≥ 0, found {self.deadline} s")
         if self.max_iterations < 0:
-            raise ValueError(f"MPC max_iterations must be ≥ 0, found {self.max_iterations}")
+            raise ConfigError(f"MPC max_iterations must be ≥ 0, found {self.max_iterations}")
         if not (self.held_step > 0 and math.isfinite(self.held_step)):
-            raise ValueError(f"MPC held_step must be positive, found {self.held_step}")
+            raise ConfigError(f"MPC held_step must be positive, found {self.held_step}")
         if self.plans < 1:
-            raise ValueError(f"MPC plans must be ≥ 1, found {self.plans}")
+            raise ConfigError(f"MPC plans must be ≥ 1, found {self.plans}")
 
 
 @dataclass(frozen=True)

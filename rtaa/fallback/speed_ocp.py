@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from rtaa.errors import UnknownName
 from rtaa.model.predictor import bind_buffers
 
 __all__ = ["SpeedProblem", "SpeedSolution", "rows_per_step"]
@@ -235,4 +236,4 @@ def _solver(name: str, max_iterations: int) -> tuple[str, dict[str, object]]:
             "print_header": False, "print_iteration": False, "print_status": False,
             "error_on_fail": False, "tol_pr": 1e-6, "tol_du": 1e-6,
         }  # fmt: skip
-    raise ValueError(f"unknown speed-problem solver {name!r}; known: daqp, qpoases, ipopt")
+    raise UnknownName("speed-problem solver", name, ("daqp", "qpoases", "ipopt"), "known")

@@ -13,10 +13,11 @@ import math
 from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 
+from rtaa.errors import SpecError
 from rtaa.spec import ast
 from rtaa.spec import mission as m
 from rtaa.spec.compile import CheckResult, check_text
-from rtaa.spec.diagnostics import Diagnostic, SpecError
+from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.formula import VARIABLES
 from rtaa.spec.parser import decode_source, parse_text
 from rtaa.spec.units import DIMENSIONS, UNITS, to_si

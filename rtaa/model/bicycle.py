@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from rtaa.errors import ConfigError
+
 __all__ = [
     "ACCELERATION",
     "FUEL",
@@ -55,9 +57,9 @@ class BicycleParams:
 
     def __post_init__(self) -> None:
         if not self.length > 0:
-            raise ValueError(f"vehicle length must be positive, found {self.length} m")
+            raise ConfigError(f"vehicle length must be positive, found {self.length} m")
         if not self.min_speed < self.max_speed:
-            raise ValueError(
+            raise ConfigError(
                 f"speed limits are inverted: min {self.min_speed} m/s ≥ max {self.max_speed} m/s"
             )
 

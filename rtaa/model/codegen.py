@@ -29,7 +29,9 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["COMPILER_FLAGS", "CompilerUnavailable", "cache_directory", "compile_function"]
+from rtaa.errors import CompilerFailed, CompilerUnavailable
+
+__all__ = ["COMPILER_FLAGS", "cache_directory", "compile_function"]
 
 # CasADi's helpers (casadi_sq, casadi_fmax, ...) are global functions of the
 # shared library, so under -fPIC every use is a call through the PLT;
@@ -124,10 +126,6 @@ def _generate(function: ca.Function, directory: Path) -> Path:
     return source
 
 
-class CompilerUnavailable(FileNotFoundError):
-    """Raised when the C compiler (``$CC``, else ``cc``) cannot be run at all."""
-
-
 def _compiler() -> str:
     return os.environ.get("CC", "cc")
 
@@ -140,6 +138,11 @@ def _build(source: Path, library: Path, flags: tuple[str, ...]) -> None:
         raise CompilerUnavailable(
             err.errno, f"no C compiler: {_compiler()!r} was not found (set CC, or install cc)",
             _compiler(),
+        ) from None
+    except subprocess.CalledProcessError as err:
+        said = err.stderr.decode(errors="replace").strip().splitlines() if err.stderr else []
+        raise CompilerFailed(
+            f"the C compiler failed (exit {err.returncode})" + (f": {said[0]}" if said else "")
         ) from None
 
 
@@ -226,7 +229,7 @@ def compile_function(
 
     A cached library is loaded only when the content hash recorded beside it
     matches; otherwise it is rebuilt. Raises `CompilerUnavailable` when there is
-    no compiler, subprocess.CalledProcessError when the compiler fails.
+    no compiler, `CompilerFailed` when the compiler fails.
     """
     name = function.name()
     with tempfile.TemporaryDirectory(prefix="rtaa_codegen_") as scratch:

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtaa.errors import ConfigError
+
 __all__ = ["LANE_STEP", "Command", "CommandPlan", "executable_lane"]
 
 LANE_STEP = 1
@@ -62,9 +64,9 @@ class CommandPlan:
 
     def __post_init__(self) -> None:
         if not self.commands:
-            raise ValueError("a command plan needs at least one command")
+            raise ConfigError("a command plan needs at least one command")
         if self.frames_per_command < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"a plan holds each command for ≥ 1 frame, found {self.frames_per_command}"
             )
 

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from rtaa.errors import ConfigError
+
 __all__ = ["FuelModel"]
 
 
@@ -35,7 +37,7 @@ class FuelModel:
         for name in ("idle", "per_metre", "drag", "accel"):
             value = getattr(self, name)
             if not value >= 0:
-                raise ValueError(f"fuel constant {name} must be ≥ 0, found {value}")
+                raise ConfigError(f"fuel constant {name} must be ≥ 0, found {value}")
 
     def rate(self, speed: ca.SX, acceleration: ca.SX) -> ca.SX:
         """Fuel consumption rate, L/s, at `speed` (m/s) and `acceleration` (m/s²)."""

@@ -111,6 +111,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.errors import ConfigError, UnknownName
 from rtaa.model.platform import lane_index
 from rtaa.model.rss import RssParams, ego_response
 from rtaa.model.state import OtherVehicles
@@ -164,12 +165,12 @@ class TrafficBounds:
                      "lateral_control_speed"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
-                raise ValueError(f"traffic bound {name} must be finite and ≥ 0, found {value}")
+                raise ConfigError(f"traffic bound {name} must be finite and ≥ 0, found {value}")
         periods = self.bounded_periods
         if periods is not None and not (isinstance(periods, int) and periods >= 1):
-            raise ValueError(f"bounded_periods must be None or an integer ≥ 1, found {periods!r}")
+            raise ConfigError(f"bounded_periods must be None or an integer ≥ 1, found {periods!r}")
         if self.safe_distance and not self.max_braking > 0:
-            raise ValueError("safe_distance needs a max_braking > 0 (RSS's b_max)")
+            raise ConfigError("safe_distance needs a max_braking > 0 (RSS's b_max)")
 
     def ego_response(self, tau_acc: float) -> RssParams | None:
         """RSS parameters of the ego's proper response behind this traffic (its
@@ -213,8 +214,7 @@ def traffic_bounds(model: TrafficBounds | str | None) -> TrafficBounds:
     try:
         return TRAFFIC_MODELS[model]
     except KeyError:
-        known = ", ".join(sorted(TRAFFIC_MODELS))
-        raise KeyError(f"no traffic model named {model!r}; known: {known}") from None
+        raise UnknownName("traffic model", model, sorted(TRAFFIC_MODELS), "known") from None
 
 
 @dataclass(frozen=True)

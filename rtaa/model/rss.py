@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from rtaa.errors import ConfigError
+
 __all__ = ["RssParams", "ego_response", "rss_distance", "safe_longitudinal_distance"]
 
 
@@ -52,11 +54,11 @@ class RssParams:
         for name in ("response_time", "max_acceleration"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
-                raise ValueError(f"RSS {name} must be finite and ≥ 0, found {value}")
+                raise ConfigError(f"RSS {name} must be finite and ≥ 0, found {value}")
         if not self.min_braking > 0:
-            raise ValueError(f"RSS min_braking must be > 0, found {self.min_braking}")
+            raise ConfigError(f"RSS min_braking must be > 0, found {self.min_braking}")
         if not (self.max_braking > 0 and math.isfinite(self.max_braking)):
-            raise ValueError(f"RSS max_braking must be finite and > 0, found {self.max_braking}")
+            raise ConfigError(f"RSS max_braking must be finite and > 0, found {self.max_braking}")
 
 
 def ego_response(tau_acc: float, front_braking: float) -> RssParams:

@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import casadi as ca
 
+from rtaa.errors import ConfigError
 from rtaa.model.bicycle import HEADING, SPEED, Y
 
 __all__ = ["TrackingControls", "TrackingGains", "tracking_controls", "wrap_to_pi"]
@@ -61,7 +62,7 @@ class TrackingGains:
         for name in ("tau_acc", "tau_heading", "tau_lateral", "max_steering", "speed_floor"):
             value = getattr(self, name)
             if not value > 0:
-                raise ValueError(f"tracking gain {name} must be positive, found {value}")
+                raise ConfigError(f"tracking gain {name} must be positive, found {value}")
 
     @property
     def max_slip_sine(self) -> float:

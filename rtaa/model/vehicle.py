@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from rtaa.errors import ConfigError
 from rtaa.model.bicycle import (
     ACCELERATION,
     FUEL,
@@ -50,7 +51,7 @@ def frames_per_period(simulation_frequency: float, decision_period: float) -> in
     exact = simulation_frequency * decision_period
     frames = round(exact)
     if frames < 1 or abs(frames - exact) > 1e-6:
-        raise ValueError(
+        raise ConfigError(
             f"decision period {decision_period} s is not a whole number (≥ 1) of frames "
             f"at {simulation_frequency} Hz"
         )
@@ -81,13 +82,13 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         if not self.frame_dt > 0:
-            raise ValueError(f"frame duration must be positive, found {self.frame_dt} s")
+            raise ConfigError(f"frame duration must be positive, found {self.frame_dt} s")
         if self.frames_per_step < 1:
-            raise ValueError(f"frames per step must be ≥ 1, found {self.frames_per_step}")
+            raise ConfigError(f"frames per step must be ≥ 1, found {self.frames_per_step}")
         if not self.lane_width > 0:
-            raise ValueError(f"lane width must be positive, found {self.lane_width} m")
+            raise ConfigError(f"lane width must be positive, found {self.lane_width} m")
         if self.lanes is not None and self.lanes < 1:
-            raise ValueError(f"a road has at least one lane, found {self.lanes}")
+            raise ConfigError(f"a road has at least one lane, found {self.lanes}")
 
     @classmethod
     def from_simulation(
@@ -244,4 +245,4 @@ class VehicleModel:
 
 def _check_positive(name: str, value: int) -> None:
     if value < 1:
-        raise ValueError(f"{name} must be ≥ 1, found {value}")
+        raise ConfigError(f"{name} must be ≥ 1, found {value}")

@@ -35,6 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Literal
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput, input_is_finite
@@ -98,11 +99,11 @@ class SimplexThresholds:
         for f in fields(self):
             value = getattr(self, f.name)
             if not value >= 0:
-                raise ValueError(f"simplex threshold {f.name} must be ≥ 0, found {value}")
+                raise ConfigError(f"simplex threshold {f.name} must be ≥ 0, found {value}")
         for name in PREDICATES:
             switch, recover = self.switching(name), self.recovery(name)
             if recover < switch:
-                raise ValueError(
+                raise ConfigError(
                     f"recovery envelope must be inside the switching one: recover_{name} "
                     f"{recover} < switch_{name} {switch}"
                 )

@@ -28,15 +28,14 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from rtaa.errors import MonitorCheckError
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, Decision, Monitor, make_monitor
-from rtaa.spec.diagnostics import RtaaError
 from rtaa.spec.mission import Mission
 
 __all__ = [
     "FAIL_SAFE_EXEMPT",
-    "MonitorCheckError",
     "check_monitor",
     "same_decision",
     "scripted_episode",
@@ -44,10 +43,6 @@ __all__ = [
 
 FAIL_SAFE_EXEMPT = frozenset({"none"})
 """Monitors that run every command by definition: no assurance has no fail-safe."""
-
-
-class MonitorCheckError(RtaaError):
-    """Raised when a monitor breaks the monitor contract; the message states what was found."""
 
 
 def scripted_episode(mission: Mission) -> list[tuple[MonitorInput, Command]]:

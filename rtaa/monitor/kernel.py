@@ -51,6 +51,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import LANE_STEP
 from rtaa.model.compiled import compiled, model_config, shared_model
 from rtaa.model.predictor import bind_buffers
@@ -689,10 +690,10 @@ class AdmissibilityKernel:
     def _load_others(self, inp: MonitorInput) -> None:
         table = inp.others.table
         if table is None:
-            raise ValueError("the other vehicles' arrays differ in length")
+            raise ConfigError("the other vehicles' arrays differ in length")
         n = table.shape[1]
         if n > self.slots:
-            raise ValueError(f"{n} other vehicles, but the kernel has {self.slots} slots")
+            raise ConfigError(f"{n} other vehicles, but the kernel has {self.slots} slots")
         others = self._others
         others[:, :n] = table  # the kernel's rows are the table's: x, y, vx, speed, heading
         if n < self._loaded:

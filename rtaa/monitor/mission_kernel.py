@@ -40,6 +40,7 @@ from typing import Any
 
 import casadi as ca
 
+from rtaa.errors import ConfigError
 from rtaa.model.compiled import compiled
 from rtaa.monitor.kernel import lane_of
 from rtaa.spec.automaton import MissionAutomaton, MissionState
@@ -258,10 +259,10 @@ def feasibility_function(mission: Mission) -> ca.Function:
     checkpoint j (declaration order) is visited and the rest remain; the
     sample's fields in `SAMPLE_FIELDS` order.
 
-    Raises ValueError for more than `MAX_COMPILED_CHECKPOINTS` checkpoints."""
+    Raises `ConfigError` for more than `MAX_COMPILED_CHECKPOINTS` checkpoints."""
     names = tuple(c.name for c in mission.checkpoints)
     if len(names) > MAX_COMPILED_CHECKPOINTS:
-        raise ValueError(f"{len(names)} checkpoints: S_m is compiled for at most "
+        raise ConfigError(f"{len(names)} checkpoints: S_m is compiled for at most "
                          f"{MAX_COMPILED_CHECKPOINTS}")
     bound = FeasibilityBound.from_mission(mission)
     visited = ca.SX.sym("visited", len(names))
@@ -392,7 +393,7 @@ class MissionKernel:
 
     def __init__(self, kernel: Any) -> None:
         if kernel.mission_summary is None:
-            raise ValueError("the kernel was built without the mission's S_m")
+            raise ConfigError("the kernel was built without the mission's S_m")
         self.kernel = kernel
         """The `AdmissibilityKernel` whose call evaluates S_m."""
 

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.model.tracking import TrackingGains
@@ -261,11 +262,11 @@ class OrcaSettings:
 
     def __post_init__(self) -> None:
         if self.time_horizon is not None and not self.time_horizon > 0:
-            raise ValueError(f"ORCA time horizon must be positive, found {self.time_horizon} s")
+            raise ConfigError(f"ORCA time horizon must be positive, found {self.time_horizon} s")
         if not 0 < self.responsibility <= 1:
-            raise ValueError(f"responsibility must be in (0, 1], found {self.responsibility}")
+            raise ConfigError(f"responsibility must be in (0, 1], found {self.responsibility}")
         if not self.lateral_threshold > 0:
-            raise ValueError(f"lateral_threshold must be positive, found {self.lateral_threshold}")
+            raise ConfigError(f"lateral_threshold must be positive, found {self.lateral_threshold}")
 
 
 @register_monitor("orca")

@@ -41,6 +41,7 @@ from typing import ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.platform import lane_index
@@ -136,7 +137,7 @@ class SuccessorSafeMonitor(_Guarded):
         super().__init__(mission)
         horizon = mission.monitor.horizon if horizon is None else horizon
         if not (isinstance(horizon, int) and horizon >= 1):
-            raise ValueError(f"monitor horizon must be an integer ≥ 1, found {horizon!r}")
+            raise ConfigError(f"monitor horizon must be an integer ≥ 1, found {horizon!r}")
         self.horizon = horizon
         """H: successors checked."""
         self.traffic = traffic_bounds(traffic)

@@ -24,16 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from rtaa.errors import PolicyError
 from rtaa.model.command import Command
 from rtaa.sim.policy import PILOT_ACTIONS, PilotObservation, action_command
 from rtaa.sim.state import WorldState
-from rtaa.spec.diagnostics import RtaaError
 from rtaa.spec.mission import Mission
 
 __all__ = [
     "FORMAT",
     "DqnPlanner",
-    "PolicyError",
     "QNetwork",
     "Sb3Planner",
     "shipped_network",
@@ -45,10 +44,6 @@ SHIPPED = "dqn.npz"
 """The shipped network's file name in the package data ``rtaa/sim/data``."""
 MAX_FILE_BYTES = 500_000
 """Largest Q-network file accepted (the shipped one is well under it)."""
-
-
-class PolicyError(RtaaError):
-    """Raised when a policy file cannot be loaded or does not fit the pilot's spaces."""
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from highway_env.envs.common.action import ActionType
 from highway_env.envs.common.observation import ObservationType
 from highway_env.vehicle.controller import ControlledVehicle
 
+from rtaa.errors import ConfigError, UnknownName
 from rtaa.model.command import Command, CommandPlan, executable_lane
 from rtaa.sim import world as _world
 from rtaa.sim.observation import ObservationLayout
@@ -81,7 +82,7 @@ class CommandAction(ActionType):
         else:
             lane, speed = (float(v) for v in np.asarray(action, dtype=float).reshape(2))
         if not (np.isfinite(lane) and np.isfinite(speed)):
-            raise ValueError(f"command must be finite, found lane={lane}, speed={speed}")
+            raise ConfigError(f"command must be finite, found lane={lane}, speed={speed}")
         lane_index = int(np.clip(round(lane), 0, self.lanes - 1))
         return Command(lane_index, float(np.clip(speed, 0.0, _world.SPEED_CAP)))
 
@@ -191,7 +192,8 @@ class MissionEnv(AbstractEnv):
         """Update the config; an unknown key is an error, not silently ignored."""
         unknown = sorted(set(config or {}) - set(self.default_config()))
         if unknown:
-            raise KeyError(f"unknown MissionEnv config keys: {', '.join(unknown)}")
+            raise UnknownName("MissionEnv config key", unknown[0], sorted(self.default_config()),
+                              "known")  # fmt: skip
         super().configure(config)
 
     def define_spaces(self) -> None:

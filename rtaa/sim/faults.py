@@ -18,6 +18,7 @@ from typing import Any, cast
 import gymnasium
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import current_sample
@@ -143,7 +144,7 @@ class FaultInjector(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         self.mission = mission
         self.schedule = schedule
         if activation_delay is not None and not 0 <= activation_delay[0] <= activation_delay[1]:
-            raise ValueError(f"activation_delay must be 0 ≤ low ≤ high, found {activation_delay}")
+            raise ConfigError(f"activation_delay must be 0 ≤ low ≤ high, found {activation_delay}")
         self.activation_delay = activation_delay
         faults: Sequence[FaultSpec] = schedule.faults if schedule is not None else ()
         self.clocks = [FaultClock(f) for f in faults]

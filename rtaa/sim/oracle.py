@@ -39,6 +39,7 @@ from typing import cast
 
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput
@@ -117,7 +118,7 @@ class OracleLabel:
         """The label a run with the shorter `horizon` ≤ H gives (its successors are
         this run's first ones)."""
         if not 1 <= horizon <= self.horizon:
-            raise ValueError(f"horizon must be in 1..{self.horizon}, found {horizon}")
+            raise ConfigError(f"horizon must be in 1..{self.horizon}, found {horizon}")
         first, ego = self.violation, self.ego_finding
         if first is None or first.step > horizon:
             return OracleLabel(True, None, min(self.successors, horizon), horizon)
@@ -210,7 +211,7 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
     (default: the mission's monitor horizon H) in a clone of the world."""
     h = env.mission.monitor.horizon if horizon is None else horizon
     if h < 1:
-        raise ValueError(f"horizon must be ≥ 1, found {h}")
+        raise ConfigError(f"horizon must be ≥ 1, found {h}")
     world = env.clone()
     world.frame_states = []
     path = [cast(MonitorInput, world.world_state())]  # the fields of MonitorInput
@@ -249,7 +250,7 @@ def mission_label(
     """
     h = env.mission.monitor.horizon if horizon is None else horizon
     if h < 1:
-        raise ValueError(f"horizon must be ≥ 1, found {h}")
+        raise ConfigError(f"horizon must be ≥ 1, found {h}")
     world = env.clone()
     for k in range(1, h + 1):
         _, _, terminated, truncated, info = world.step(command)

@@ -28,6 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.sim.dqn import DqnPlanner
 from rtaa.sim.observation import ObservationLayout
@@ -156,7 +157,7 @@ class RulePlanner:
         """The command for the next decision period."""
         if isinstance(state, np.ndarray):
             if self.layout is None:
-                raise ValueError("RulePlanner needs layout= to plan from an observation")
+                raise ConfigError("RulePlanner needs layout= to plan from an observation")
             state = self.layout.decode(state)
         lane, cap = self._next_lane(state)
         if lane != state.target_lane:

@@ -20,6 +20,7 @@ import gymnasium
 import numpy as np
 
 from rtaa.assurance import AssuranceLoop, AssuredStep
+from rtaa.errors import ConfigError
 from rtaa.fallback import FALLBACKS, Fallback, make_fallback
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import ReachableSets
@@ -149,11 +150,11 @@ class RunSettings:
 
     def __post_init__(self) -> None:
         if self.steps is not None and self.steps < 1:
-            raise ValueError(f"steps must be ≥ 1, found {self.steps}")
+            raise ConfigError(f"steps must be ≥ 1, found {self.steps}")
         if self.horizon is not None and self.horizon < 1:
-            raise ValueError(f"horizon must be ≥ 1, found {self.horizon}")
+            raise ConfigError(f"horizon must be ≥ 1, found {self.horizon}")
         if self.deadline is not None and not self.deadline >= 0:
-            raise ValueError(f"deadline must be ≥ 0 s, found {self.deadline}")
+            raise ConfigError(f"deadline must be ≥ 0 s, found {self.deadline}")
 
 
 @dataclass(frozen=True)

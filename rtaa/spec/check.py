@@ -13,8 +13,9 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+from rtaa.errors import did_you_mean
 from rtaa.spec import ast
-from rtaa.spec.diagnostics import Diagnostic, did_you_mean
+from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.limits import block_of, out_of_range
 from rtaa.spec.units import DIMENSIONS, UNITS, example, to_si, units_of
 

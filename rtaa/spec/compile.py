@@ -14,10 +14,11 @@ from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rtaa.errors import SpecError, did_you_mean
 from rtaa.spec import ast
 from rtaa.spec import mission as m
 from rtaa.spec.check import STRETCH, Checker, define_once, read_block
-from rtaa.spec.diagnostics import Diagnostic, SpecError, did_you_mean
+from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.feasibility import analyse
 from rtaa.spec.formulas import FormulaCompiler
 from rtaa.spec.frames import schedules_on_frames

@@ -8,26 +8,23 @@ A `Diagnostic` has a stable code (``E-…`` for errors, ``W-…`` for warnings),
           |                                 ^^^
        = hint: write '300 m'
 
-`RtaaError` is the one root error; `SpecError` carries every diagnostic of a
-file so one run reports all of them.
+`rtaa.errors.SpecError` carries every diagnostic of a file, so one run reports
+all of them.
 """
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
+from rtaa.errors import ConfigError
 from rtaa.spec.ast import Span
 
 __all__ = [
     "CODES",
     "Diagnostic",
-    "RtaaError",
     "Severity",
-    "SpecError",
-    "did_you_mean",
     "render",
 ]
 
@@ -56,10 +53,6 @@ CODES: dict[str, str] = {
 """Every diagnostic code rtaa emits, with what it means."""
 
 
-class RtaaError(Exception):
-    """Raised when rtaa cannot do what it was asked; the root of every rtaa error."""
-
-
 class Severity(StrEnum):
     """How bad a diagnostic is: errors fail `rtaa check`, warnings do not."""
 
@@ -78,7 +71,7 @@ class Diagnostic:
 
     def __post_init__(self) -> None:
         if self.code not in CODES:
-            raise ValueError(f"unregistered diagnostic code {self.code!r}")
+            raise ConfigError(f"unregistered diagnostic code {self.code!r}")
 
     @property
     def severity(self) -> Severity:
@@ -97,25 +90,6 @@ class Diagnostic:
             "message": self.message,
             "hint": self.hint,
         }
-
-
-class SpecError(RtaaError):
-    """Raised when a `.mission` file has errors; carries every diagnostic found."""
-
-    def __init__(self, diagnostics: Sequence[Diagnostic], source: str | None = None) -> None:
-        self.diagnostics = tuple(diagnostics)
-        self.source = source
-        first = self.diagnostics[0] if self.diagnostics else None
-        super().__init__(f"{first.span}: {first.message}" if first else "invalid specification")
-
-    def __str__(self) -> str:
-        return render(self.diagnostics, self.source)
-
-
-def did_you_mean(word: str, candidates: Iterable[str]) -> str | None:
-    """``did you mean 'x'?`` for the candidate nearest to `word`, or None."""
-    close = difflib.get_close_matches(word, sorted(set(candidates)), n=1, cutoff=0.6)
-    return f"did you mean '{close[0]}'?" if close else None
 
 
 def _caret_block(diag: Diagnostic, lines: Sequence[str]) -> list[str]:

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rtaa.errors import ConfigError, SpecError, UnknownName
 from rtaa.spec import ast
 from rtaa.spec.compile import CheckResult
-from rtaa.spec.diagnostics import SpecError
 from rtaa.spec.format import format_pattern
 from rtaa.spec.parser import parse_text
 from rtaa.spec.stl import to_stl
@@ -34,9 +34,9 @@ class Export:
 def export(result: CheckResult, target: str = "stl") -> Export:
     """Export the mission of a checked file (`result.ok` and a mission required)."""
     if target not in TARGETS:
-        raise ValueError(f"unknown export target {target!r}")
+        raise UnknownName("export target", target, TARGETS, "known")
     if result.mission is None or not result.ok:
-        raise ValueError("export needs a file without errors")
+        raise ConfigError("export needs a file without errors")
     stl = to_stl(result.mission)
     rules = _rules(result)
     written = {name: format_pattern(node.pattern) for name, node in rules.items()}

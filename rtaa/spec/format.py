@@ -45,6 +45,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
+from rtaa.errors import ConfigError
 from rtaa.spec import ast
 from rtaa.spec.parser import parse_text
 from rtaa.spec.syntax import scan_code
@@ -76,7 +77,7 @@ _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 def _number(value: float) -> str:
     number = float(value)
     if number != number or number in (float("inf"), float("-inf")):
-        raise ValueError(f"a .mission file cannot hold the number {number!r}")
+        raise ConfigError(f"a .mission file cannot hold the number {number!r}")
     text = repr(number)
     return text[:-2] if text.endswith(".0") else text
 

@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeAlias
 
+from rtaa.errors import ConfigError
+
 __all__ = [
     "VARIABLES",
     "AlwaysP",
@@ -97,9 +99,9 @@ class Cmp:
 
     def __post_init__(self) -> None:
         if self.var not in VARIABLES:
-            raise ValueError(f"unknown state variable {self.var!r}")
+            raise ConfigError(f"unknown state variable {self.var!r}")
         if self.op not in _OPS:
-            raise ValueError(f"unknown comparison {self.op!r}")
+            raise ConfigError(f"unknown comparison {self.op!r}")
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""

@@ -7,11 +7,11 @@ Region names are resolved here, so a compiled atom carries its geometry:
 
 from __future__ import annotations
 
+from rtaa.errors import did_you_mean
 from rtaa.spec import ast
 from rtaa.spec import formula as f
 from rtaa.spec import mission as m
 from rtaa.spec.check import Checker
-from rtaa.spec.diagnostics import did_you_mean
 
 __all__ = ["GOAL", "FormulaCompiler"]
 

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
+from rtaa.errors import ConfigError
 from rtaa.spec.formula import (
     AlwaysP,
     BeforeP,
@@ -144,7 +145,7 @@ def time_test(op: str, seconds: float, frequency: float) -> StateFormula:
             return Const(op == "!=")  # no frame is at that time
         on = Conj((time_test(">=", seconds, frequency), time_test("<=", seconds, frequency)))
         return on if op == "==" else Neg(on)
-    raise ValueError(f"unknown comparison {op!r}")
+    raise ConfigError(f"unknown comparison {op!r}")
 
 
 def on_frames(f: StateFormula, frequency: float) -> StateFormula:

@@ -19,6 +19,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+from rtaa.errors import ConfigError
 from rtaa.spec.diagnostics import CODES
 from rtaa.spec.dot import describe
 from rtaa.spec.formula import (
@@ -63,7 +64,7 @@ class Finding:
 
     def __post_init__(self) -> None:
         if self.code not in CODES:
-            raise ValueError(f"unregistered diagnostic code {self.code!r}")
+            raise ConfigError(f"unregistered diagnostic code {self.code!r}")
 
 
 def lint(mission: Mission) -> tuple[Finding, ...]:

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from rtaa.errors import ConfigError, UnknownName
 from rtaa.spec.formula import PatternSpec, StateFormula
 
 __all__ = [
@@ -48,7 +49,7 @@ no runtime fallback)."""
 
 def _require(condition: bool, message: str) -> None:
     if not condition:
-        raise ValueError(message)
+        raise ConfigError(message)
 
 
 @dataclass(frozen=True)
@@ -334,15 +335,17 @@ class Mission:
             _require(name in names, f"order names unknown checkpoint {name!r}")
 
     def checkpoint(self, name: str) -> Checkpoint:
-        """The checkpoint called `name` (KeyError if none)."""
+        """The checkpoint called `name` (`UnknownName`, a KeyError, if none)."""
         for c in self.checkpoints:
             if c.name == name:
                 return c
-        raise KeyError(name)
+        raise UnknownName("checkpoint", name, [c.name for c in self.checkpoints],
+                          f"in mission {self.name}")  # fmt: skip
 
     def schedule(self, name: str) -> FaultSchedule:
-        """The fault schedule called `name` (KeyError if none)."""
+        """The fault schedule called `name` (`UnknownName`, a KeyError, if none)."""
         for s in self.schedules:
             if s.name == name:
                 return s
-        raise KeyError(name)
+        raise UnknownName("fault schedule", name, [s.name for s in self.schedules],
+                          f"in mission {self.name}")  # fmt: skip

@@ -21,8 +21,9 @@ from pathlib import Path
 from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import UnexpectedInput
 
+from rtaa.errors import SpecError
 from rtaa.spec import ast
-from rtaa.spec.diagnostics import Diagnostic, SpecError
+from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.syntax import (
     KEYWORDS,
     MAX_FILE_BYTES,

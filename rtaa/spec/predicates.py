@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from rtaa.errors import ConfigError
 from rtaa.spec.formula import (
     AlwaysP,
     AtRegion,
@@ -113,7 +114,7 @@ class ClockGuard:
 
     def __post_init__(self) -> None:
         if self.op not in ("<=", ">"):
-            raise ValueError(f"clock guards compare with <= or >, found {self.op!r}")
+            raise ConfigError(f"clock guards compare with <= or >, found {self.op!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -294,7 +295,7 @@ def _whenever(name: str, p: WheneverP, frequency: float) -> PredicateAutomaton:
     # violated whatever the later triggers do. A trigger at a step where the
     # response holds is discharged at once (j = i), hence "P and not Q".
     if p.within < 0:
-        raise ValueError(f"{name}: 'within' must be ≥ 0, found {p.within}")
+        raise ConfigError(f"{name}: 'within' must be ≥ 0, found {p.within}")
     locations = (
         Location("idle", accepting=True),
         Location("pending"),

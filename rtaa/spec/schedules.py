@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import math
 
+from rtaa.errors import did_you_mean
 from rtaa.spec import ast
 from rtaa.spec import mission as m
 from rtaa.spec.check import ACTIVE, Checker, define_once, read_block
-from rtaa.spec.diagnostics import did_you_mean
 from rtaa.spec.formulas import FormulaCompiler
 from rtaa.spec.schema import FAULT
 

@@ -42,6 +42,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from fractions import Fraction
 
+from rtaa.errors import ConfigError
 from rtaa.spec import formula as f
 from rtaa.spec.frames import FrameCmp, exact, frame_count, frame_of
 from rtaa.spec.mission import Mission
@@ -160,7 +161,7 @@ class StlExport:
         for i, sample in enumerate(samples):
             frame = frame_of(sample.time, self.frequency)
             if frame != i:
-                raise ValueError(
+                raise ConfigError(
                     f"sample {i} is at frame {frame}: the STL signals need one sample per "
                     "frame from frame 0"
                 )

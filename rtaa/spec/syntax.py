@@ -15,8 +15,9 @@ from collections.abc import Iterator
 from lark import Lark
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
+from rtaa.errors import did_you_mean
 from rtaa.spec import ast
-from rtaa.spec.diagnostics import Diagnostic, did_you_mean
+from rtaa.spec.diagnostics import Diagnostic
 
 __all__ = [
     "KEYWORDS",

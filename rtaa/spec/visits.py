@@ -10,6 +10,7 @@ import itertools
 import math
 from dataclasses import dataclass
 
+from rtaa.errors import ConfigError
 from rtaa.spec.mission import Mission, Road
 from rtaa.spec.obligations import Obligation, impossible, span
 
@@ -120,7 +121,7 @@ class VisitPlans:
     def _make_plan(self, remaining: tuple[str, ...]) -> Plan:
         unknown = sorted(set(remaining) - self.stops.keys())
         if unknown:
-            raise ValueError(f"progress names unknown checkpoints {unknown}")
+            raise ConfigError(f"progress names unknown checkpoints {unknown}")
         left = set(remaining)
         stops = tuple(s for s in self.stops.values() if s.name in left)
         failure = self._static_failure(stops)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from hypothesis import strategies as st
 
+from rtaa.errors import UnknownName
 from rtaa.model.command import Command
 from rtaa.model.state import OtherVehicles
 from rtaa.spec.mission import Mission
@@ -70,7 +71,7 @@ def malformed(kind: str, inp: Any, u: Command, mission: Mission) -> tuple[Any, A
         return inp, (u.target_lane, u.target_speed)
     if kind == "input None":
         return None, u
-    raise ValueError(f"unknown kind {kind!r}")
+    raise UnknownName("malformed kind", kind, MALFORMED_KINDS, "known")
 
 
 @st.composite
