@@ -4,9 +4,10 @@ Exit codes, for every command: 0 success (warnings allowed), 1 the input has
 errors (or, for ``fmt --check``, would be reformatted), 2 usage error, an
 unreadable file or an error of the environment (a full disk, an unwritable
 place, no C compiler), 3 an internal error (a bug in rtaa: please report it),
-130 interrupted.
-No input makes rtaa print a Python traceback; set ``RTAA_DEBUG=1`` to see one
-for an internal error.
+130 interrupted. Each `rtaa.errors` class has its code in one table,
+`EXIT_CODES`: an error raised under any command, ``rtaa bench`` included, is
+one message on stderr and that code.
+No input makes rtaa print a Python traceback; set ``RTAA_DEBUG=1`` to see one.
 """
 
 from __future__ import annotations
@@ -14,37 +15,100 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-import subprocess
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from typer.core import TyperGroup
 
 from rtaa.bench.cli import bench_app
-from rtaa.errors import SpecError, did_you_mean
-from rtaa.outputs import (
-    environment_message,
-    interrupted_message,
-    output_problem,
-    seed_problem,
-    write_text,
+from rtaa.errors import (
+    CampaignError,
+    CompilerFailed,
+    CompilerUnavailable,
+    ConfigError,
+    ExecutorUnavailable,
+    MonitorCheckError,
+    PolicyError,
+    RegistrationError,
+    ReplayError,
+    ReportError,
+    RtaaError,
+    SourceUnreadable,
+    SpecError,
+    TraceUnreadable,
+    UnknownName,
 )
+from rtaa.outputs import environment_message, interrupted_message, output_problem, write_text
 from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.compile import CheckResult, check_file
 from rtaa.spec.diagnostics import render
 from rtaa.spec.dot import to_dot
 from rtaa.spec.feasibility import Progress, lower_bound
 from rtaa.spec.format import format_text
-from rtaa.spec.limits import MAX_HORIZON
 from rtaa.spec.parser import read_source
 
-__all__ = ["app", "main"]
+__all__ = ["EXIT_CODES", "app", "exit_code", "main"]
 
-EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_OK, EXIT_ERRORS, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+EXIT_CODES: dict[type[RtaaError], int] = {
+    # the input has errors
+    SpecError: EXIT_ERRORS,
+    ReplayError: EXIT_ERRORS,
+    MonitorCheckError: EXIT_ERRORS,
+    # usage: a name, an option or a file that cannot be used
+    UnknownName: EXIT_USAGE,
+    ConfigError: EXIT_USAGE,
+    SourceUnreadable: EXIT_USAGE,
+    TraceUnreadable: EXIT_USAGE,
+    PolicyError: EXIT_USAGE,
+    CampaignError: EXIT_USAGE,
+    ReportError: EXIT_USAGE,
+    # the environment
+    CompilerUnavailable: EXIT_USAGE,
+    CompilerFailed: EXIT_USAGE,
+    ExecutorUnavailable: EXIT_USAGE,
+    # a bug: rtaa's, or a plugin's that registers a name twice
+    RegistrationError: EXIT_INTERNAL,
+    RtaaError: EXIT_INTERNAL,
+}
+"""The exit code of each `rtaa.errors` class; an error's most derived class listed decides."""
+
+
+def exit_code(error: RtaaError) -> int:
+    """The exit code of `error` (`EXIT_CODES`)."""
+    return next(EXIT_CODES[c] for c in type(error).__mro__ if c in EXIT_CODES)
+
+
+def _report(error: RtaaError) -> None:
+    """Say `error` on stderr: a spec's diagnostics as a compiler prints them, any other
+    error on one line (then its hint, if it has one)."""
+    if isinstance(error, SpecError):
+        typer.echo(str(error), err=True)
+        return
+    hint = getattr(error, "hint", None)
+    _say(" ".join(str(error).split()) + (f"\n = hint: {hint}" if hint else ""))
+
+
+class _ReportingGroup(TyperGroup):
+    """The root command group: an `RtaaError` under any command (``rtaa bench`` too)
+    is reported (`_report`) and exits with its code (`EXIT_CODES`), never a traceback."""
+
+    def invoke(self, ctx: Any) -> Any:
+        """Run the command; an `RtaaError` becomes its message and its exit code."""
+        try:
+            return super().invoke(ctx)
+        except RtaaError as error:
+            if os.environ.get("RTAA_DEBUG"):
+                raise
+            _report(error)
+            raise typer.Exit(exit_code(error)) from None
+
 
 app = typer.Typer(
+    cls=_ReportingGroup,
     name="rtaa",
     help="Mission-level runtime assurance for autonomous driving.",
     no_args_is_help=True,
@@ -80,9 +144,10 @@ Files = Annotated[
 
 
 def _exit_code(results: list[CheckResult]) -> int:
+    """The exit code of checked files: an unreadable one's, else one with errors', else 0."""
     if any(d.code == "E-IO" for r in results for d in r.diagnostics):
-        return EXIT_USAGE
-    return EXIT_OK if all(r.ok for r in results) else EXIT_ERRORS
+        return EXIT_CODES[SourceUnreadable]
+    return EXIT_OK if all(r.ok for r in results) else EXIT_CODES[SpecError]
 
 
 def _summary(result: CheckResult) -> list[str]:
@@ -158,8 +223,7 @@ def fmt(
             formatted = format_text(text, str(path))
         except SpecError as err:
             typer.echo(render(err.diagnostics, err.source))
-            is_io = any(d.code == "E-IO" for d in err.diagnostics)
-            code = max(code, EXIT_USAGE if is_io else EXIT_ERRORS)
+            code = max(code, exit_code(err))
             continue
         if formatted == text:
             continue
@@ -218,7 +282,7 @@ def export(
     from rtaa.spec.export import export as export_mission
 
     if to not in TARGETS:
-        _usage(_unknown("export target", to, TARGETS, "known"))
+        raise UnknownName("export target", to, TARGETS, "known")
     result = check_file(file, _fallback_kinds())
     if result.mission is None or not result.ok:
         typer.echo(render(result.diagnostics, result.source), err=True)
@@ -268,17 +332,11 @@ def replay(
     after. Exits 0 when the trace was replayed, 1 when the trace or its spec cannot be
     used, 2 for an unreadable file or a bad option.
     """
-    from rtaa.replay import ReplayError, check_options
+    from rtaa.replay import check_options
     from rtaa.replay import replay as replay_trace
 
-    if (problem := check_options(monitor, horizon, traffic)) is not None:
-        _usage(problem)
-    try:
-        result = replay_trace(trace, monitor, horizon, traffic, spec)
-    except ReplayError as err:
-        _say(str(err) + (f"\n = hint: {err.hint}" if err.hint else ""))
-        raise typer.Exit(EXIT_USAGE if err.usage else EXIT_ERRORS) from None
-    typer.echo(result.report())
+    check_options(monitor, horizon, traffic)
+    typer.echo(replay_trace(trace, monitor, horizon, traffic, spec).report())
 
 
 @app.command()
@@ -368,14 +426,13 @@ def run(
     # The simulator stack (highway-env, pygame) is imported here, not at the top,
     # so that check, fmt and graph start in a fraction of the time.
     from rtaa.sim import runner as sim
-    from rtaa.sim.planner import PLANNERS
 
-    if planner not in PLANNERS:
-        _usage(_unknown("planner", planner, sorted(PLANNERS), "registered"))
-
-    fallbacks = sim.available_fallbacks()
-    if fallback is not None and fallback not in fallbacks:
-        _usage(_unknown("fallback", fallback, fallbacks, "registered"))
+    # The settings check every name and value they hold, once (`RunSettings`).
+    settings = sim.RunSettings(
+        schedule=None if faults == "none" else faults,
+        seed=seed, steps=steps, monitor=monitor, horizon=horizon, traffic=traffic,
+        fallback=fallback, planner=planner,
+    )  # fmt: skip
     # --fallback replaces the file's choice, so the file's kind need not be registered.
     result = check_file(file, _fallback_kinds() if fallback is None else None)
     if result.mission is None or not result.ok:
@@ -384,32 +441,13 @@ def run(
     mission = result.mission
     schedules = [s.name for s in mission.schedules]
     if faults != "none" and faults not in schedules:
-        _usage(_unknown("fault schedule", faults, schedules, f"in {file}", extra="none"))
-    monitors = sim.available_monitors()
-    if monitor not in monitors:
-        _usage(_unknown("monitor", monitor, monitors, "registered"))
-    from rtaa.model.reachable import TRAFFIC_MODELS
-
-    if traffic is not None and traffic not in TRAFFIC_MODELS:
-        _usage(_unknown("traffic model", traffic, sorted(TRAFFIC_MODELS), "known"))
-    for name, value in (("--steps", steps), ("--horizon", horizon)):
-        if value is not None and value < 1:
-            _usage(f"{name} must be at least 1, found {value}")
-    if horizon is not None and horizon > MAX_HORIZON:
-        _usage(f"--horizon must be at most {MAX_HORIZON}, found {horizon}")
-    if (problem := seed_problem(seed)) is not None:
-        _usage(problem)
+        raise UnknownName("fault schedule", faults, [*schedules, "none"], f"in {file}")
     if trace is not None and (problem := output_problem(trace, "the trace")) is not None:
         _usage(problem)
     if video is not None:
         problem = _video_problem(video) or output_problem(video, "the video")
         if problem:
             _usage(problem)
-    settings = sim.RunSettings(
-        schedule=None if faults == "none" else faults,
-        seed=seed, steps=steps, monitor=monitor, horizon=horizon, traffic=traffic,
-        fallback=fallback, planner=planner,
-    )  # fmt: skip
     source = _command_source(mission, planner, policy)
     if video is not None:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless frames
@@ -430,17 +468,14 @@ def run(
 
 
 def _command_source(mission: Any, planner: str, policy: Path | None) -> Any:
-    """The planner to drive with (the caller has checked --trust); a policy file that cannot
-    be loaded, or a shipped network that is missing, is a usage error."""
-    from rtaa.sim.dqn import PolicyError, Sb3Planner
+    """The planner to drive with (the caller has checked --trust); `PolicyError` for a
+    policy file that cannot be loaded, or a shipped network that is missing."""
+    from rtaa.sim.dqn import Sb3Planner
     from rtaa.sim.planner import PLANNERS
 
-    try:
-        if policy is not None:
-            return Sb3Planner(mission, policy, trust=True)
-        return PLANNERS[planner](mission)
-    except PolicyError as err:
-        _usage(str(err))
+    if policy is not None:
+        return Sb3Planner(mission, policy, trust=True)
+    return PLANNERS.lookup(planner)(mission)
 
 
 def _fallback_kinds() -> list[str]:
@@ -448,13 +483,6 @@ def _fallback_kinds() -> list[str]:
     from rtaa.fallback import FALLBACKS
 
     return sorted(FALLBACKS)
-
-
-def _unknown(kind: str, name: str, known: Sequence[str], where: str, extra: str = "") -> str:
-    choices = [*known, extra] if extra else list(known)
-    hint = did_you_mean(name, choices)
-    listed = ", ".join(choices) or "none"
-    return f"no {kind} named {name!r} {where}" + (f"; {hint}" if hint else "") + f" ({listed})"
 
 
 def _video_problem(path: Path) -> str | None:
@@ -512,7 +540,7 @@ def _run_episode(
         except KeyboardInterrupt:
             # Said here: the command-line framework swallows a KeyboardInterrupt silently.
             typer.echo(f"rtaa: {interrupted_message(decisions[0], writer is not None)}", err=True)
-            raise typer.Exit(130) from None
+            raise typer.Exit(EXIT_INTERRUPTED) from None
         finally:
             if writer is not None:
                 _close(writer, trace, reported=failed[0])
@@ -567,14 +595,11 @@ def main() -> None:
         raise
     except KeyboardInterrupt:
         typer.echo("rtaa: interrupted", err=True)
-        sys.exit(130)
+        sys.exit(EXIT_INTERRUPTED)
     except OSError as err:  # the environment's, not rtaa's: a full disk, a read-only place
         if os.environ.get("RTAA_DEBUG"):
             raise
         typer.echo(f"rtaa: error: {environment_message(err)}", err=True)
-        sys.exit(EXIT_USAGE)
-    except subprocess.CalledProcessError as err:
-        typer.echo(f"rtaa: error: the C compiler failed (exit {err.returncode})", err=True)
         sys.exit(EXIT_USAGE)
     except Exception as err:  # a bug: report it without a traceback wall
         if os.environ.get("RTAA_DEBUG"):

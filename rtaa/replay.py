@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rtaa.errors import RtaaError
+from rtaa.errors import ConfigError, ReplayError, TraceUnreadable, UnknownName
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import Decision, Monitor, Violation, monitor_for, registered
@@ -32,23 +32,12 @@ from rtaa.spec.mission import Mission
 
 __all__ = [
     "Change",
-    "ReplayError",
     "ReplayResult",
     "Settings",
     "check_options",
     "read_trace",
     "replay",
 ]
-
-
-class ReplayError(RtaaError):
-    """Raised when a trace cannot be replayed; the message names the file and line."""
-
-    def __init__(self, message: str, hint: str | None = None, usage: bool = False) -> None:
-        super().__init__(message)
-        self.hint = hint
-        self.usage = usage
-        """True for an unreadable file (exit 2), False for a bad trace or spec (exit 1)."""
 
 
 @dataclass(frozen=True)
@@ -125,21 +114,19 @@ def _verdict(d: dict[str, Any] | None) -> str:
     return f"rejected: {d['violation']} ({d['region']}) at k={d['k']}, margin {margin}"
 
 
-def check_options(monitor: str | None, horizon: int | None, traffic: str | None) -> str | None:
-    """Why these ``rtaa replay`` options are unusable (a usage error), or None."""
-    from rtaa.errors import did_you_mean
+def check_options(monitor: str | None, horizon: int | None, traffic: str | None) -> None:
+    """Refuse ``rtaa replay`` options that cannot be used, before a trace is read:
+    `ConfigError` for a horizon outside 1 .. `MAX_HORIZON`, `UnknownName` for a traffic
+    model or a monitor that is not there."""
     from rtaa.model.reachable import TRAFFIC_MODELS
     from rtaa.spec.limits import MAX_HORIZON
 
     if horizon is not None and not 1 <= horizon <= MAX_HORIZON:
-        return f"--horizon must be in 1 .. {MAX_HORIZON}, found {horizon}"
-    for kind, name, known in (("traffic model", traffic, sorted(TRAFFIC_MODELS)),
-                              ("monitor", monitor, sorted(registered()))):  # fmt: skip
-        if name is not None and name not in known:
-            hint = did_you_mean(name, known)
-            return f"no {kind} named {name!r}" + (f"; {hint}" if hint else "") + (
-                f" ({', '.join(known)})")  # fmt: skip
-    return None
+        raise ConfigError(f"--horizon must be in 1 .. {MAX_HORIZON}, found {horizon}")
+    if traffic is not None and traffic not in TRAFFIC_MODELS:
+        raise UnknownName("traffic model", traffic, sorted(TRAFFIC_MODELS), "known")
+    if monitor is not None and monitor not in registered():
+        raise UnknownName("monitor", monitor, sorted(registered()))
 
 
 def read_trace(path: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -148,7 +135,7 @@ def read_trace(path: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
-        raise ReplayError(f"{path}: cannot read the trace: {reason}", usage=True) from None
+        raise TraceUnreadable(f"{path}: cannot read the trace: {reason}") from None
     lines = []
     for number, raw in enumerate(text.splitlines(), 1):
         if not raw.strip():
@@ -240,9 +227,8 @@ def _mission(path: Path, header: dict[str, Any], spec: Path | None) -> Mission:
 
 
 def _monitor(mission: Mission, settings: Settings) -> Monitor:
-    """The monitor as `rtaa.sim.runner.Episode` builds it (H overrides the spec's)."""
-    if settings.monitor not in registered():
-        raise ReplayError(f"no monitor named {settings.monitor!r} is registered", usage=True)
+    """The monitor as `rtaa.sim.runner.Episode` builds it (H overrides the spec's);
+    `UnknownName` for a monitor that is not registered here."""
     return monitor_for(settings.monitor, mission, settings.horizon, settings.traffic)
 
 

@@ -12,10 +12,12 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 STDLIB = set(sys.stdlib_module_names) | {"__future__"}
 
-# package → the top-level modules and rtaa packages it may import (DESIGN.md).
+# package → the top-level modules and rtaa packages it may import (DESIGN.md); every
+# room may import the one error module, `rtaa.errors` (ERRORS below).
+ERRORS = "rtaa.errors"
 ROOMS: dict[str, set[str]] = {
-    "spec": {"lark", "rtaa.spec"},
-    "model": {"numpy", "casadi", "rtaa.model"},
+    "spec": {"lark", "rtaa.spec", ERRORS},
+    "model": {"numpy", "casadi", "rtaa.model", ERRORS},
     "monitor": {
         "numpy",
         "casadi",
@@ -23,14 +25,17 @@ ROOMS: dict[str, set[str]] = {
         "rtaa.model",
         "rtaa.monitor",
         "rtaa.registry",
+        ERRORS,
     },
-    "fallback": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.fallback", "rtaa.registry"},
+    "fallback": {"numpy", "casadi", "rtaa.spec", "rtaa.model", "rtaa.fallback", "rtaa.registry",
+                 ERRORS},
     # The assurance loop, one module: it composes monitor and fallback.
-    "assurance.py": {"rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.fallback"},
-    "testing": {"hypothesis", "numpy", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.testing"},
+    "assurance.py": {"rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.fallback", ERRORS},
+    "testing": {"hypothesis", "numpy", "rtaa.spec", "rtaa.model", "rtaa.monitor", "rtaa.testing",
+                ERRORS},
     # The language server: the spec's checks, served with pygls; the fallback registry's
     # names only, as `rtaa check` reads them.
-    "lsp": {"pygls", "lsprotocol", "rtaa.spec", "rtaa.fallback", "rtaa.lsp"},
+    "lsp": {"pygls", "lsprotocol", "rtaa.spec", "rtaa.fallback", "rtaa.lsp", ERRORS},
 }
 
 

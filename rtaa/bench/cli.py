@@ -2,7 +2,9 @@
 
 The simulator stack is imported inside the commands, so ``rtaa check`` does not
 pay for it. Axis options take comma-separated lists (``--methods none,rtaa``);
-integer axes also take ranges (``--seeds 0-9``).
+integer axes also take ranges (``--seeds 0-9``). A bad option, campaign, executor
+or results directory raises its `rtaa.errors` class, which the ``rtaa`` command
+reports with its exit code (`rtaa.cli.EXIT_CODES`).
 """
 
 from __future__ import annotations
@@ -15,9 +17,12 @@ from typing import Annotated, Any
 
 import typer
 
+from rtaa.errors import ConfigError, ReportError, UnknownName
+
 __all__ = ["bench_app"]
 
 EXIT_USAGE = 2
+"""The exit code of an output that cannot be written (as `rtaa.cli`'s)."""
 
 bench_app = typer.Typer(
     help="Run the method's benchmark campaign, or rebuild its report.",
@@ -29,6 +34,7 @@ bench_app = typer.Typer(
 
 
 def _fail(message: str) -> None:
+    """Say why an output cannot be written, and exit 2."""
     typer.echo(f"rtaa: error: {message}", err=True)
     raise typer.Exit(EXIT_USAGE)
 
@@ -40,7 +46,7 @@ def _names(value: str | None) -> tuple[str, ...] | None:
 
 
 def _ints(value: str | None, option: str) -> tuple[int, ...] | None:
-    """'0-2,5' → (0, 1, 2, 5); a usage error for anything else."""
+    """'0-2,5' → (0, 1, 2, 5); `ConfigError` for anything else."""
     if value is None:
         return None
     found: list[int] = []
@@ -49,7 +55,8 @@ def _ints(value: str | None, option: str) -> tuple[int, ...] | None:
             lo, _, hi = part.partition("-") if not part.startswith("-") else (part, "", "")
             found += range(int(lo), int(hi) + 1) if hi else [int(lo)]
         except ValueError:
-            _fail(f"{option} takes integers and ranges such as 0-2,5; found {part!r}")
+            raise ConfigError(
+                f"{option} takes integers and ranges such as 0-2,5; found {part!r}") from None
     return tuple(found)
 
 
@@ -105,30 +112,24 @@ def bench(
     rollouts.jsonl, the four tables and the figures into --out."""
     if ctx.invoked_subcommand is not None:
         return
-    from rtaa.bench.executors import EXECUTORS, ExecutorUnavailable, make_executor
-    from rtaa.bench.grid import Campaign, CampaignError, campaign_from, load_campaign
+    from rtaa.bench.executors import EXECUTORS, make_executor
+    from rtaa.bench.grid import Campaign, campaign_from, load_campaign
 
     if executor not in EXECUTORS:
-        _fail(f"unknown executor {executor!r} (known: {', '.join(EXECUTORS)})")
+        raise UnknownName("executor", executor, EXECUTORS, "known")
     if jobs is not None and jobs < 1:
-        _fail(f"--jobs must be at least 1, found {jobs}")
+        raise ConfigError(f"--jobs must be at least 1, found {jobs}")
     h = () if horizons == "none" else _ints(horizons, "--horizons")
     overrides: dict[str, Any] = {
         "specs": _names(specs), "seeds": _ints(seeds, "--seeds"), "methods": _names(methods),
         "densities": _names(densities), "horizons": h, "faults": _names(faults),
         "durations": _names(durations), "traffic": traffic, "planners": _names(planners),
     }
-    try:
-        campaign: Campaign = (load_campaign(campaign_file, **overrides) if campaign_file
-                              else campaign_from({}, "", **overrides))
-        keys = campaign.rollouts()
-    except CampaignError as error:
-        _fail(str(error))
+    campaign: Campaign = (load_campaign(campaign_file, **overrides) if campaign_file
+                          else campaign_from({}, "", **overrides))
+    keys = campaign.rollouts()
     workers = jobs or os.cpu_count() or 1
-    try:
-        pool = make_executor(executor, workers, address)
-    except ExecutorUnavailable as error:
-        _fail(str(error))
+    pool = make_executor(executor, workers, address)
     started = time.perf_counter()
     try:
         window = 1 if executor == "serial" else 2 * workers
@@ -158,7 +159,6 @@ def _run_with_progress(
     )
 
     from rtaa.bench.campaign import run_campaign
-    from rtaa.bench.grid import CampaignError
 
     console = Console(stderr=True)
     outcomes: dict[str, list[bool]] = {}
@@ -182,8 +182,6 @@ def _run_with_progress(
         try:
             return run_campaign(campaign, out, pool, on_start=on_start, on_record=on_record,
                                 window=window)
-        except CampaignError as error:
-            _fail(str(error))
         except KeyboardInterrupt:
             typer.echo(f"rtaa: interrupted; {out / 'rollouts.jsonl'} holds every finished "
                        "rollout: rerun the same command to continue", err=True)
@@ -208,8 +206,6 @@ def _report(out: Path, records: list[dict[str, Any]], quiet: bool) -> None:
 
     try:
         build_report(records, out)
-    except ValueError as error:
-        _fail(f"cannot build the report: {error}")
     except OSError as error:
         _fail(f"cannot write the report into {out}: {error.strerror or error}")
     if not quiet:
@@ -224,15 +220,12 @@ def report(
     """Rebuild the tables and figures of a results directory from its rollouts.jsonl,
     without running anything."""
     from rtaa.bench.campaign import ROLLOUTS
-    from rtaa.bench.records import ReportError, load_records
+    from rtaa.bench.records import load_records
 
     path = directory / ROLLOUTS
     if not path.is_file():
-        _fail(f"{path} not found: is {directory} a results directory of `rtaa bench`?")
-    try:
-        records = load_records(path)
-    except ReportError as error:
-        _fail(str(error))
+        raise ReportError(f"{path} not found: is {directory} a results directory of `rtaa bench`?")
+    records = load_records(path)
     if not records:
-        _fail(f"{path} holds no rollout yet")
+        raise ReportError(f"{path} holds no rollout yet")
     _report(directory, records, quiet=False)

@@ -36,7 +36,7 @@ from rtaa.bench.methods import METHODS
 from rtaa.errors import CampaignError
 from rtaa.model.reachable import DEFAULT_TRAFFIC, TRAFFIC_MODELS
 from rtaa.spec.compile import check_text
-from rtaa.spec.diagnostics import Severity, render
+from rtaa.spec.diagnostics import DiagnosticSeverity, render
 from rtaa.spec.mission import FaultSchedule, Mission
 
 __all__ = [
@@ -81,7 +81,7 @@ class SpecSource:
         """The compiled mission; CampaignError with `rtaa check`'s errors when it has some."""
         result = check_text(self.text, self.path, fallback_kinds=None)  # methods choose
         if result.mission is None or not result.ok:
-            errors = [d for d in result.diagnostics if d.severity is Severity.ERROR]
+            errors = [d for d in result.diagnostics if d.severity is DiagnosticSeverity.ERROR]
             raise CampaignError(render(errors, result.source).rstrip())
         return result.mission
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar, Literal
@@ -33,6 +32,8 @@ __all__ = [
     "MONITORS",
     "Decision",
     "Monitor",
+    "MonitorOptions",
+    "TrafficOptions",
     "Violation",
     "make_monitor",
     "register_monitor",
@@ -82,11 +83,32 @@ class Decision:
         return "accepted" if self.accepted else f"rejected: {self.violation}"
 
 
+@dataclass(frozen=True)
+class MonitorOptions:
+    """The options a run sets on a monitor besides its mission: none (the base of
+    every monitor's `Monitor.Options`)."""
+
+    def keywords(self) -> dict[str, object]:
+        """The options as the monitor's constructor takes them, by keyword."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True)
+class TrafficOptions(MonitorOptions):
+    """The options of a monitor that predicts the other vehicles."""
+
+    traffic: str | None = None
+    """A name of `rtaa.model.reachable.TRAFFIC_MODELS`; None: the monitor's default."""
+
+
 class Monitor(ABC):
     """A runtime monitor: judge each command before it executes."""
 
     name: ClassVar[str] = ""
     """The name it is registered under."""
+    Options: ClassVar[type[MonitorOptions]] = MonitorOptions
+    """The options a run may set on it (`monitor_for`), a typed dataclass whose fields
+    its constructor takes by keyword."""
 
     def __init__(self, mission: Mission) -> None:
         self.mission = mission
@@ -134,12 +156,14 @@ def monitor_for(
     name: str, mission: Mission, horizon: int | None = None, traffic: str | None = None
 ) -> Monitor:
     """`make_monitor` as a run asks for it: `horizon` (None: the spec's) overrides the
-    mission's H for the monitor alone, and `traffic` reaches the monitors that take a
-    traffic model (the others ignore it)."""
+    mission's H for the monitor alone, and `traffic` reaches the monitors whose
+    `Monitor.Options` are `TrafficOptions` (the others ignore it)."""
     if horizon is not None:
         mission = dataclasses.replace(
             mission, monitor=dataclasses.replace(mission.monitor, horizon=horizon))
     registered()  # the shipped monitors, imported on first use
-    if traffic is not None and "traffic" in inspect.signature(MONITORS.lookup(name)).parameters:
-        return make_monitor(name, mission, traffic=traffic)
-    return make_monitor(name, mission)
+    kind = MONITORS.lookup(name)
+    options = kind.Options()
+    if isinstance(options, TrafficOptions):
+        options = dataclasses.replace(options, traffic=traffic)
+    return kind(mission, **options.keywords())

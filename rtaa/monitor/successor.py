@@ -43,9 +43,8 @@ import numpy.typing as npt
 
 from rtaa.errors import ConfigError
 from rtaa.model.command import Command, CommandPlan
-from rtaa.model.compiled import model_config, shared_model
+from rtaa.model.compiled import model_config
 from rtaa.model.platform import lane_index
-from rtaa.model.predictor import SuccessorPredictor
 from rtaa.model.reachable import TrafficBounds, traffic_bounds
 from rtaa.model.state import MonitorInput, input_is_finite
 from rtaa.monitor.admissible import (
@@ -54,7 +53,7 @@ from rtaa.monitor.admissible import (
     platform_limits,
     reads_traffic,
 )
-from rtaa.monitor.base import Decision, Monitor, Violation, register_monitor
+from rtaa.monitor.base import Decision, Monitor, TrafficOptions, Violation, register_monitor
 from rtaa.monitor.kernel import AdmissibilityKernel, region_slots
 from rtaa.monitor.mission_kernel import MissionKernel, mission_function
 from rtaa.monitor.validate import reject_malformed
@@ -69,8 +68,9 @@ def _input_violation(what: str) -> Violation:
     return Violation(f"input: {what}", "input", 0, math.nan)
 
 
-class _Guarded(Monitor):
-    """What every variant shares: the fail-safe wrapper and S_m of the mission."""
+class _FailSafeMonitor(Monitor):
+    """A monitor of the mission's S_m whose every error rejects: what the three variants
+    share (the fail-safe wrapper around `_judge`, and S_m)."""
 
     def __init__(self, mission: Mission) -> None:
         super().__init__(mission)
@@ -110,7 +110,7 @@ class _Guarded(Monitor):
 
 
 @register_monitor("rtaa")
-class SuccessorSafeMonitor(_Guarded):
+class SuccessorSafeMonitor(_FailSafeMonitor):
     """Algorithm 1: reject u_nom at the first predicted successor outside S_p ∩ S_m.
 
     Options (keyword arguments of `make_monitor`): `horizon` (H, default the
@@ -121,6 +121,8 @@ class SuccessorSafeMonitor(_Guarded):
     automaton and bound at every successor, the reference it is tested against).
     """
 
+    Options = TrafficOptions
+    """A run sets its traffic model (`rtaa.monitor.base.monitor_for`)."""
     checks_platform: ClassVar[bool] = True
     """Check S_p at every successor."""
     checks_mission: ClassVar[bool] = True
@@ -146,7 +148,6 @@ class SuccessorSafeMonitor(_Guarded):
         self.compiled_sm = compiled_sm and self.checks_mission
         self.kernel = self._build_kernels(max(mission.traffic.vehicles, 1))
         """The compiled prediction and S_p check (grown when more vehicles appear)."""
-        self._predictors: dict[int, SuccessorPredictor] = {}
 
     # --- Algorithm 1 --------------------------------------------------------------
 
@@ -283,24 +284,6 @@ class SuccessorSafeMonitor(_Guarded):
             self.kernel = self._build_kernels(vehicles)
         return self.kernel
 
-    # --- the prediction, for other parts ------------------------------------------
-
-    def predict(self, inp: MonitorInput, commands: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """Successors of holding each command over the horizon, shape (N, H, 5).
-
-        `commands` has rows (target_lane, target_speed), shape (N, 2) or (2,);
-        all N are predicted in one call of the shared model (`SuccessorPredictor`,
-        CasADi `map`). The result is a copy.
-        """
-        rows = np.atleast_2d(np.asarray(commands, dtype=float))
-        n = rows.shape[0]
-        predictor = self._predictors.get(n)
-        if predictor is None:
-            model = shared_model(model_config(self.mission))
-            predictor = self._predictors[n] = SuccessorPredictor(model, self.horizon, n, self.jit)
-        ego = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
-        return predictor.predict(ego, rows).copy()
-
 
 @register_monitor("platform-only")
 class PlatformOnlyMonitor(SuccessorSafeMonitor):
@@ -314,7 +297,7 @@ class PlatformOnlyMonitor(SuccessorSafeMonitor):
 
 
 @register_monitor("current-state")
-class CurrentStateMonitor(_Guarded):
+class CurrentStateMonitor(_FailSafeMonitor):
     """Diagnostic variant: check only the current (x_t, z_t) against S_m; no prediction.
 
     It rejects once the mission is already lost or infeasible, whatever the

@@ -1,7 +1,9 @@
 """The fault models of the mission-command fault taxonomy: what each fault does to u_nom.
 
-Each (type, severity) pair of the paper's taxonomy is a small registered
-object, ``FAULT_MODELS[(kind, severity)]``, whose pure
+Each (type, severity) pair of the paper's taxonomy is a small object
+registered in `FAULT_MODELS` (a `rtaa.registry.Registry`, as monitors, fallbacks
+and planners are) under ``"TYPE/SEVERITY"``, e.g. ``"checkpoint/mild"``;
+`register_fault_model` adds one, `fault_model(kind, severity)` looks one up. Its pure
 ``corrupt(command, state, fault, mission)`` returns the faulty command; their
 numbers are documented in docs/faults.md. `rtaa.sim.faults` applies them.
 """
@@ -17,6 +19,7 @@ import numpy as np
 
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
+from rtaa.registry import Registry
 from rtaa.spec.mission import (
     Checkpoint,
     FaultKind,
@@ -36,6 +39,8 @@ __all__ = [
     "Proximity",
     "SpeedFault",
     "Traversal",
+    "fault_model",
+    "register_fault_model",
 ]
 
 
@@ -345,16 +350,32 @@ class SpeedFault(FaultModel):
         return Command(command.target_lane, min(command.target_speed * self.scale, self.cap))
 
 
-FAULT_MODELS: dict[tuple[FaultKind, Severity], FaultModel] = {
-    (FaultKind.CHECKPOINT, Severity.MILD): DelayedApproach(),
-    (FaultKind.CHECKPOINT, Severity.MODERATE): InefficientReroute(),
-    (FaultKind.CHECKPOINT, Severity.SEVERE): CheckpointBypass(),
-    (FaultKind.RESTRICTED, Severity.MILD): BoundaryGrazing(),
-    (FaultKind.RESTRICTED, Severity.MODERATE): Proximity(),
-    (FaultKind.RESTRICTED, Severity.SEVERE): Traversal(),
-    # reduced time margin, recoverable delay, unrecoverable delay (a crawl)
-    (FaultKind.INFEASIBILITY, Severity.MILD): SpeedFault(scale=0.9),
-    (FaultKind.INFEASIBILITY, Severity.MODERATE): SpeedFault(scale=0.5),
-    (FaultKind.INFEASIBILITY, Severity.SEVERE): SpeedFault(scale=0.1, cap=3.0),
-}
-"""The fault model of each (type, severity) of the taxonomy; see docs/faults.md."""
+FAULT_MODELS: Registry[FaultModel] = Registry("fault model")
+"""The fault model of each (type, severity) of the taxonomy, by ``"TYPE/SEVERITY"``;
+see docs/faults.md."""
+
+
+def _name(kind: FaultKind, severity: Severity) -> str:
+    return f"{kind.value}/{severity.value}"
+
+
+def register_fault_model(kind: FaultKind, severity: Severity, model: FaultModel) -> FaultModel:
+    """Register `model` as what a fault of type `kind` and `severity` does."""
+    return FAULT_MODELS.add(_name(kind, severity), model)
+
+
+def fault_model(kind: FaultKind, severity: Severity) -> FaultModel:
+    """The registered fault model of a fault of type `kind` and `severity`."""
+    return FAULT_MODELS.lookup(_name(kind, severity))
+
+
+register_fault_model(FaultKind.CHECKPOINT, Severity.MILD, DelayedApproach())
+register_fault_model(FaultKind.CHECKPOINT, Severity.MODERATE, InefficientReroute())
+register_fault_model(FaultKind.CHECKPOINT, Severity.SEVERE, CheckpointBypass())
+register_fault_model(FaultKind.RESTRICTED, Severity.MILD, BoundaryGrazing())
+register_fault_model(FaultKind.RESTRICTED, Severity.MODERATE, Proximity())
+register_fault_model(FaultKind.RESTRICTED, Severity.SEVERE, Traversal())
+# reduced time margin, recoverable delay, unrecoverable delay (a crawl)
+register_fault_model(FaultKind.INFEASIBILITY, Severity.MILD, SpeedFault(scale=0.9))
+register_fault_model(FaultKind.INFEASIBILITY, Severity.MODERATE, SpeedFault(scale=0.5))
+register_fault_model(FaultKind.INFEASIBILITY, Severity.SEVERE, SpeedFault(scale=0.1, cap=3.0))

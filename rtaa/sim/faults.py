@@ -32,6 +32,8 @@ from rtaa.sim.fault_models import (
     Proximity,
     SpeedFault,
     Traversal,
+    fault_model,
+    register_fault_model,
 )
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import FaultSchedule, FaultSpec, Mission
@@ -49,6 +51,8 @@ __all__ = [
     "Proximity",
     "SpeedFault",
     "Traversal",
+    "fault_model",
+    "register_fault_model",
 ]
 
 
@@ -177,8 +181,8 @@ class FaultInjector(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         active = [clock.fault for clock in self.clocks if clock.update(sample)]
         faulty = nominal
         for fault in active:
-            model = FAULT_MODELS[(fault.kind, fault.severity)]
-            faulty = model.corrupt(faulty, state, fault, self.mission)
+            faulty = fault_model(fault.kind, fault.severity).corrupt(
+                faulty, state, fault, self.mission)
         self.last = FaultStep(tuple(f.name for f in active), nominal, faulty)
         return faulty
 

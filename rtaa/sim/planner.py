@@ -15,8 +15,9 @@ every decision it
    time), slowing to keep a time headway to the leader in its lane and in the
    lane it is moving to.
 
-Planners are registered by name in `PLANNERS`; a campaign asks the registry:
-``"rule"`` is `RulePlanner`, ``"dqn"`` the shipped DQN pilot (`rtaa.sim.dqn`).
+Planners are registered by name in `PLANNERS` (a `rtaa.registry.Registry`, as
+monitors and fallbacks are); a campaign asks the registry: ``"rule"`` is
+`RulePlanner`, ``"dqn"`` the shipped DQN pilot (`rtaa.sim.dqn.DqnPlanner`).
 """
 
 from __future__ import annotations
@@ -30,16 +31,18 @@ import numpy as np
 
 from rtaa.errors import ConfigError
 from rtaa.model.command import Command
+from rtaa.registry import Registry
 from rtaa.sim.dqn import DqnPlanner
 from rtaa.sim.observation import ObservationLayout
 from rtaa.sim.state import WorldState
 from rtaa.spec.mission import Checkpoint, Mission
 
-__all__ = ["PLANNERS", "Planner", "RulePlanner", "RulePlannerSettings"]
+__all__ = ["PLANNERS", "Planner", "RulePlanner", "RulePlannerSettings", "register_planner"]
 
 
 class Planner(Protocol):
-    """Anything that turns the world into a nominal command u_nom."""
+    """Anything that turns the world into a nominal command u_nom; a registered planner
+    class is built as ``PLANNERS.lookup(name)(mission)``."""
 
     def reset(self) -> None:
         """Forget everything from a previous episode."""
@@ -47,6 +50,13 @@ class Planner(Protocol):
     def plan(self, state: WorldState | np.ndarray) -> Command:
         """The command to hold over the next decision period."""
         ...
+
+
+PLANNERS: Registry[Callable[[Mission], Planner]] = Registry("planner")
+"""Every registered planner class, by name: ``PLANNERS.lookup(name)(mission)``."""
+
+register_planner = PLANNERS.register
+"""Class decorator: register a planner under a name."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +143,7 @@ class _Target:
     """Distance left before being in it is too late, m (inf: never)."""
 
 
+@register_planner("rule")
 class RulePlanner:
     """The rule-based mission planner (see the module docstring for its rules)."""
 
@@ -423,5 +434,4 @@ class RulePlanner:
         return float(min(max(target, 0.0), self._cruise()))
 
 
-PLANNERS: dict[str, Callable[[Mission], Planner]] = {"rule": RulePlanner, "dqn": DqnPlanner}
-"""Planner factories by name: ``PLANNERS[name](mission)``."""
+register_planner("dqn")(DqnPlanner)

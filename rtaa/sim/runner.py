@@ -23,15 +23,17 @@ from rtaa.assurance import AssuranceLoop, AssuredStep
 from rtaa.errors import ConfigError
 from rtaa.fallback import FALLBACKS, Fallback, make_fallback
 from rtaa.model.command import Command, CommandPlan
-from rtaa.model.reachable import ReachableSets
+from rtaa.model.reachable import ReachableSets, traffic_bounds
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
-from rtaa.monitor.base import Monitor, monitor_for, registered
+from rtaa.monitor.base import MONITORS, Monitor, monitor_for, registered
+from rtaa.outputs import SEED_RANGE
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS, Planner
 from rtaa.sim.trace import StepRecord
 from rtaa.sim.world import default_decisions
+from rtaa.spec.limits import MAX_HORIZON
 from rtaa.spec.mission import FaultSchedule, Mission
 
 __all__ = [
@@ -40,8 +42,6 @@ __all__ = [
     "EpisodeResult",
     "MonitorShield",
     "RunSettings",
-    "available_fallbacks",
-    "available_monitors",
     "run_episode",
 ]
 
@@ -50,19 +50,9 @@ DEFAULT_STEPS = 60
 limit comes from its mission (`rtaa.sim.world.default_decisions`)."""
 
 
-def available_monitors() -> tuple[str, ...]:
-    """Names of every registered monitor, the shipped ones included."""
-    return tuple(sorted(registered()))
-
-
-def available_fallbacks() -> tuple[str, ...]:
-    """Names of every registered fallback, the shipped ones included."""
-    return tuple(sorted(FALLBACKS))
-
-
 def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
-    # `MissionEnv.world_state` returns the fields of `MonitorInput` (the type it
-    # is moving to); monitors and fault models read those fields only.
+    # `env.unwrapped` is typed as a plain Env; its `MissionEnv.world_state` returns
+    # a `MonitorInput` (`rtaa.sim.state.WorldState` is that type).
     return cast(MonitorInput, env.unwrapped.world_state())  # type: ignore[attr-defined]
 
 
@@ -119,19 +109,22 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
 
 @dataclass(frozen=True)
 class RunSettings:
-    """What to run a mission with (everything but the mission itself)."""
+    """What to run a mission with (everything but the mission itself), checked once
+    when built: `UnknownName` for a planner, fallback, monitor or traffic model that is
+    not registered, `ConfigError` for a value out of range (the fault schedule's name
+    is checked against the mission when the episode is built)."""
 
     schedule: str | FaultSchedule | None = None
     """Fault schedule (name in the mission, or one built by hand); None: no faults."""
     seed: int = 0
-    """Episode seed: traffic and randomized fault activation."""
+    """Episode seed: traffic and randomized fault activation; in `SEED_RANGE`."""
     steps: int | None = None
     """Most decision steps; None: until the episode ends, at most the mission's
     step limit (`rtaa.sim.world.default_decisions`, from its time budget)."""
     monitor: str = "none"
     """A registered monitor's name."""
     horizon: int | None = None
-    """Overrides the mission's monitor horizon H; None: the spec's."""
+    """Overrides the mission's monitor horizon H (1 .. `MAX_HORIZON`); None: the spec's."""
     planner: str = "rule"
     """A registered planner's name (`rtaa.sim.planner.PLANNERS`)."""
     activation_delay: tuple[float, float] | None = None
@@ -149,10 +142,20 @@ class RunSettings:
     outcome does not depend on the machine's load (campaigns do this)."""
 
     def __post_init__(self) -> None:
+        PLANNERS.lookup(self.planner)
+        if self.fallback is not None:
+            FALLBACKS.lookup(self.fallback)
+        registered()  # the shipped monitors, imported on first use
+        MONITORS.lookup(self.monitor)
+        if self.traffic is not None:
+            traffic_bounds(self.traffic)
         if self.steps is not None and self.steps < 1:
-            raise ConfigError(f"steps must be ≥ 1, found {self.steps}")
-        if self.horizon is not None and self.horizon < 1:
-            raise ConfigError(f"horizon must be ≥ 1, found {self.horizon}")
+            raise ConfigError(f"steps must be at least 1, found {self.steps}")
+        if self.horizon is not None and not 1 <= self.horizon <= MAX_HORIZON:
+            raise ConfigError(f"horizon must be in 1 .. {MAX_HORIZON}, found {self.horizon}")
+        low, high = SEED_RANGE
+        if not low <= self.seed <= high:
+            raise ConfigError(f"seed must lie in {low} .. {high}, found {self.seed}")
         if self.deadline is not None and not self.deadline >= 0:
             raise ConfigError(f"deadline must be ≥ 0 s, found {self.deadline}")
 
@@ -229,10 +232,11 @@ class Episode:
         on_decision: Callable[[Command, AssuredStep], None] | None = None,
         planner: Planner | None = None,
     ) -> None:
-        """Raises KeyError for an unknown schedule, monitor, fallback or planner name;
-        `on_decision` is `MonitorShield.on_decision`; `planner`, when given, is the
-        command source instead of the settings' registered one (e.g. a user's own
-        policy, `rtaa.sim.dqn.Sb3Planner`)."""
+        """Raises `UnknownName` (a KeyError) for a schedule the mission does not have,
+        or a mission's fallback that is not registered; `on_decision` is
+        `MonitorShield.on_decision`; `planner`, when given, is the command source
+        instead of the settings' registered one (e.g. a user's own policy,
+        `rtaa.sim.dqn.Sb3Planner`)."""
         self.mission = mission
         self.settings = settings
         self.world = MissionEnv(mission, render_mode="rgb_array" if render else None)
@@ -242,7 +246,9 @@ class Episode:
         """The monitor and the fallback, composed (Algorithm 1)."""
         env = MonitorShield(env, self.loop, on_decision)
         self.env = FaultInjector(env, settings.schedule, activation_delay=settings.activation_delay)
-        self.planner = planner if planner is not None else PLANNERS[settings.planner](mission)
+        if planner is None:
+            planner = PLANNERS.lookup(settings.planner)(mission)
+        self.planner = planner
         self.limit = settings.steps if settings.steps is not None else default_decisions(mission)
 
     def _monitor(self) -> Monitor:
@@ -292,7 +298,7 @@ class Episode:
     def _step(self, step: int) -> StepRecord:
         raw = self.world.world_state()
         nominal = self.planner.plan(raw)
-        state = cast(MonitorInput, raw)  # the same fields; see `_world_state`
+        state: MonitorInput = raw  # `WorldState` is the monitor's input type
         margins = platform_values(
             self.mission, state.x, state.y, state.speed, state.target_lane,
             ReachableSets.exact(state.others),

@@ -24,7 +24,7 @@ from rtaa.spec.ast import Span
 __all__ = [
     "CODES",
     "Diagnostic",
-    "Severity",
+    "DiagnosticSeverity",
     "render",
 ]
 
@@ -53,8 +53,9 @@ CODES: dict[str, str] = {
 """Every diagnostic code rtaa emits, with what it means."""
 
 
-class Severity(StrEnum):
-    """How bad a diagnostic is: errors fail `rtaa check`, warnings do not."""
+class DiagnosticSeverity(StrEnum):
+    """How bad a diagnostic is: errors fail `rtaa check`, warnings do not (not a fault's
+    severity, `rtaa.spec.mission.Severity`)."""
 
     ERROR = "error"
     WARNING = "warning"
@@ -74,9 +75,10 @@ class Diagnostic:
             raise ConfigError(f"unregistered diagnostic code {self.code!r}")
 
     @property
-    def severity(self) -> Severity:
+    def severity(self) -> DiagnosticSeverity:
         """ERROR for ``E-…`` codes, WARNING for ``W-…``."""
-        return Severity.WARNING if self.code.startswith("W-") else Severity.ERROR
+        warning = self.code.startswith("W-")
+        return DiagnosticSeverity.WARNING if warning else DiagnosticSeverity.ERROR
 
     def to_json(self) -> dict[str, object]:
         """The JSON object of ``rtaa check --format json``."""

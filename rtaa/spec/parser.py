@@ -21,7 +21,7 @@ from pathlib import Path
 from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import UnexpectedInput
 
-from rtaa.errors import SpecError
+from rtaa.errors import SourceUnreadable, SpecError
 from rtaa.spec import ast
 from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.syntax import (
@@ -34,7 +34,7 @@ from rtaa.spec.syntax import (
     syntax_diagnostic,
 )
 
-__all__ = ["KEYWORDS", "MAX_FILE_BYTES", "MAX_NESTING", "parse_file", "parse_text", "read_source"]
+__all__ = ["KEYWORDS", "MAX_FILE_BYTES", "MAX_NESTING", "parse_text", "read_source"]
 
 _GOAL = frozenset({"goal"})  # `at goal`, `in goal` name the (unnamed) goal region
 
@@ -275,12 +275,12 @@ def parse_text(text: str, file: str = "<string>") -> ast.SpecFile:
 
 
 def read_source(path: str | Path) -> str:
-    """The text of a `.mission` file; `SpecError` (E-IO) if it cannot be read as one."""
+    """The text of a `.mission` file; `SourceUnreadable` (E-IO) if it cannot be read as one."""
     path = Path(path)
     name = str(path)
 
-    def fail(message: str, hint: str | None = None) -> SpecError:
-        return SpecError([Diagnostic("E-IO", point(name, 1, 1), message, hint)])
+    def fail(message: str, hint: str | None = None) -> SourceUnreadable:
+        return SourceUnreadable([Diagnostic("E-IO", point(name, 1, 1), message, hint)])
 
     try:
         data = read_bounded(path, MAX_FILE_BYTES)
@@ -332,11 +332,11 @@ def _bounded(read: Callable[[int], bytes], limit: int) -> bytes | None:
 
 
 def decode_source(data: bytes, name: str) -> str:
-    """The text of a spec's bytes, or `SpecError` (E-IO): binary, not UTF-8,
+    """The text of a spec's bytes, or `SourceUnreadable` (E-IO): binary, not UTF-8,
     CR-only line ends, or empty."""
 
-    def fail(message: str, hint: str | None = None) -> SpecError:
-        return SpecError([Diagnostic("E-IO", point(name, 1, 1), message, hint)])
+    def fail(message: str, hint: str | None = None) -> SourceUnreadable:
+        return SourceUnreadable([Diagnostic("E-IO", point(name, 1, 1), message, hint)])
 
     if b"\x00" in data:
         raise fail("binary file (contains NUL bytes)")
@@ -345,7 +345,7 @@ def decode_source(data: bytes, name: str) -> str:
     except UnicodeDecodeError as err:
         before = data[: err.start].decode("utf-8", "replace")
         line, col = line_col(before, len(before))  # columns in characters, not bytes
-        raise SpecError(
+        raise SourceUnreadable(
             [Diagnostic("E-IO", point(name, line, col), "file is not valid UTF-8")]
         ) from None
     text = text.removeprefix("\ufeff")
@@ -357,9 +357,3 @@ def decode_source(data: bytes, name: str) -> str:
     if not text.strip():
         raise fail("file is empty", "a file holds one 'mission' block")
     return text
-
-
-def parse_file(path: str | Path) -> tuple[ast.SpecFile, str]:
-    """Read and parse a file; returns the AST and its source text."""
-    text = read_source(path)
-    return parse_text(text, str(path)), text
