@@ -22,12 +22,13 @@ from typer.testing import CliRunner
 
 from rtaa.bench.campaign import ROLLOUTS, run_campaign, without_timing
 from rtaa.bench.executors import SerialExecutor, make_executor
-from rtaa.bench.grid import Campaign, CampaignError, RolloutKey, SpecSource, load_campaign
+from rtaa.bench.grid import Campaign, RolloutKey, SpecSource, load_campaign
 from rtaa.bench.methods import METHODS
 from rtaa.bench.records import load_records
 from rtaa.bench.report import build_report
 from rtaa.bench.rollout import RolloutJob, run_rollout
 from rtaa.cli import app
+from rtaa.errors import CampaignError
 
 SHORT = str(Path(__file__).parent / "data" / "short.mission")
 SMALL = Campaign(specs=(SHORT,), seeds=(0, 1), methods=("none", "simplex", "rtaa"),

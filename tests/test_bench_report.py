@@ -14,7 +14,6 @@ from scipy import stats
 from rtaa.bench.records import FAILURE_CATEGORIES, load_records
 from rtaa.bench.report import (
     Report,
-    ReportError,
     baseline_table,
     build_report,
     failure_categories,
@@ -24,6 +23,7 @@ from rtaa.bench.report import (
     timing_table,
 )
 from rtaa.bench.stats import Estimate, mean_interval, proportion
+from rtaa.errors import ReportError
 
 _ids = iter(range(10**6))
 

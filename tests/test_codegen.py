@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import os
-import subprocess
 
 import casadi as ca
 import numpy as np
 import pytest
 
+from rtaa.errors import CompilerFailed, CompilerUnavailable
 from rtaa.model import codegen
-from rtaa.model.codegen import CompilerUnavailable, _generate, cache_directory, compile_function
+from rtaa.model.codegen import _generate, cache_directory, compile_function
 
 
 def _function(name: str) -> ca.Function:
@@ -79,7 +79,7 @@ def test_another_compiler_gets_its_own_cached_library(tmp_path, monkeypatch):
 def test_a_missing_compiler_is_reported(monkeypatch, tmp_path, cached):
     monkeypatch.setenv("RTAA_CACHE", str(tmp_path / "cache") if cached else "")
     monkeypatch.setenv("CC", os.fspath(tmp_path / "no-such-compiler"))
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(CompilerUnavailable, match="no C compiler"):
         compile_function(_function("codegen_no_compiler"))
 
 
@@ -87,7 +87,7 @@ def test_a_missing_compiler_is_reported(monkeypatch, tmp_path, cached):
 def test_a_failing_compiler_is_reported(monkeypatch, tmp_path, cached):
     monkeypatch.setenv("RTAA_CACHE", str(tmp_path / "cache") if cached else "")
     monkeypatch.setenv("CC", "false")  # exits 1 whatever it is given
-    with pytest.raises(subprocess.CalledProcessError):
+    with pytest.raises(CompilerFailed, match=r"the C compiler failed \(exit 1\)"):
         compile_function(_function("codegen_failing_compiler"))
 
 

@@ -14,7 +14,14 @@ import rtaa.sim  # noqa: F401 - registers rtaa/Mission-v0
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.sim.env import MissionEnv
-from rtaa.sim.faults import FAULT_MODELS, FaultClock, FaultInjector, FaultStep
+from rtaa.sim.faults import (
+    FAULT_MODELS,
+    FaultClock,
+    FaultInjector,
+    FaultStep,
+    SpeedFault,
+    fault_model,
+)
 from rtaa.spec.compile import check_text
 from rtaa.spec.formula import Const, Sample
 from rtaa.spec.mission import (
@@ -99,13 +106,14 @@ def _fault(kind: FaultKind, severity: Severity, target: str | None) -> FaultSpec
 def _corrupt(kind: str, severity: str, command: Command, state: MonitorInput) -> Command:
     target = {"checkpoint": "C", "restricted": "R", "infeasibility": None}[kind]
     fault = _fault(FaultKind(kind), Severity(severity), target)
-    return FAULT_MODELS[(FaultKind(kind), Severity(severity))].corrupt(
+    return fault_model(FaultKind(kind), Severity(severity)).corrupt(
         command, state, fault, MISSION
     )
 
 
 def test_every_fault_type_and_severity_has_a_registered_model():
-    assert set(FAULT_MODELS) == {(k, s) for k in FaultKind for s in Severity}
+    assert set(FAULT_MODELS) == {f"{k.value}/{s.value}" for k in FaultKind for s in Severity}
+    assert fault_model(FaultKind.INFEASIBILITY, Severity.SEVERE) == SpeedFault(0.1, cap=3.0)
 
 
 # --- checkpoint faults (C: lane 0, 200..260 m) ----------------------------------------
@@ -152,12 +160,12 @@ def test_checkpoint_faults_never_detour_into_a_restricted_lane():
         MISSION, restricted=(RestrictedRegion("R2", (2, 2), 150.0, 300.0),)
     )
     fault = _fault(FaultKind.CHECKPOINT, Severity.MODERATE, "C")
-    model = FAULT_MODELS[(FaultKind.CHECKPOINT, Severity.MODERATE)]
+    model = fault_model(FaultKind.CHECKPOINT, Severity.MODERATE)
     assert model.corrupt(Command(0, 24.0), _state(150.0, 1), fault, mission) == Command(1, 24.0)
     # bypassing a middle-lane checkpoint from its right half: lane 2 is restricted, so lane 0
     mission = dataclasses.replace(mission, checkpoints=(Checkpoint("C", 1, 200.0, 260.0),))
     fault = _fault(FaultKind.CHECKPOINT, Severity.SEVERE, "C")
-    model = FAULT_MODELS[(FaultKind.CHECKPOINT, Severity.SEVERE)]
+    model = fault_model(FaultKind.CHECKPOINT, Severity.SEVERE)
     state = _state(190.0, 1, y=4.5)
     assert model.corrupt(Command(1, 24.0), state, fault, mission) == Command(0, 24.0)
 
@@ -170,7 +178,7 @@ def test_checkpoint_faults_on_a_one_lane_road_leave_the_command_alone():
                                   checkpoints=(Checkpoint("C", 0, 200.0, 260.0),))
     for severity in Severity:
         fault = _fault(FaultKind.CHECKPOINT, severity, "C")
-        model = FAULT_MODELS[(FaultKind.CHECKPOINT, severity)]
+        model = fault_model(FaultKind.CHECKPOINT, severity)
         found = model.corrupt(Command(0, 24.0), _state(190.0, 0, y=0.0), fault, mission)
         assert found.target_lane == 0
 
@@ -400,4 +408,4 @@ def test_injector_accepts_an_action_array_as_the_command():
 def test_docs_describe_every_fault_model_in_one_table_row():
     text = (Path(__file__).resolve().parent.parent / "docs" / "faults.md").read_text()
     rows = {tuple(cell.strip() for cell in line.split("|")[1:3]) for line in text.splitlines()}
-    assert {(k.value, s.value) for k, s in FAULT_MODELS} <= rows
+    assert {tuple(name.split("/")) for name in FAULT_MODELS} <= rows

@@ -11,10 +11,11 @@ import pytest
 import rtaa.monitor.baselines
 import rtaa.monitor.orca
 import rtaa.monitor.successor
+from rtaa.errors import MonitorCheckError
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import MONITORS, Decision, Monitor, Violation, register_monitor
-from rtaa.monitor.check import MonitorCheckError, check_monitor
+from rtaa.monitor.check import check_monitor
 from rtaa.spec.compile import load_mission
 
 SPECS = sorted((Path(__file__).parent.parent / "specs").glob("*.mission"))
