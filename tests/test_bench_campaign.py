@@ -176,7 +176,7 @@ def test_a_results_directory_of_other_settings_is_refused(serial: Path, tmp_path
     [
         (["--methods", "none,bogus"], "unknown method 'bogus'"),
         (["--seeds", "a-b"], "--seeds takes integers"),
-        (["--executor", "cloud"], "unknown executor 'cloud'"),
+        (["--executor", "cloud"], "no executor named 'cloud' known (serial, process, ray)"),
         (["--jobs", "0"], "--jobs must be at least 1"),
         (["--specs", "missing.mission"], "cannot read missing.mission"),
     ],

@@ -92,7 +92,7 @@ def test_seed_out_of_range_is_a_usage_error() -> None:
     for seed in ("-1", str(2**32)):
         result = rtaa("run", str(SPEC), "--seed", seed, "--steps", "1", "-q")
         assert result.returncode == 2
-        assert "--seed" in _one_line_error(result)
+        assert "seed must lie in 0 .. 4294967295" in _one_line_error(result)
 
 
 @pytest.mark.slow  # starts an episode: highway-env's import alone takes seconds

@@ -173,14 +173,16 @@ def test_rejects_a_horizon_below_one():
         SuccessorSafeMonitor(MISSION, horizon=0, jit=False)
 
 
-def test_predicts_several_candidate_commands_in_one_call(rtaa):
+def test_the_successors_of_each_decision_are_the_reference_models(rtaa):
     inp = situation(MISSION, 100.0, 1)
     candidates = np.array([[1, 25.0], [0, 20.0], [2, 10.0]])
-    predicted = rtaa.predict(inp, candidates)
     state = [inp.x, inp.y, inp.heading, inp.speed, inp.fuel]
     expected = reference_successors(np.tile(state, (3, 1)), candidates, rtaa.horizon,
                                     model_config(MISSION))
-    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-9)
+    for (lane, speed), successors in zip(candidates, expected, strict=True):
+        decision = rtaa.decide(inp, Command(int(lane), float(speed)))
+        assert decision.successors is not None
+        np.testing.assert_allclose(decision.successors, successors, rtol=0, atol=1e-9)
 
 
 def test_grows_its_kernel_when_more_vehicles_appear_than_the_mission_declares(rtaa):

@@ -152,8 +152,11 @@ def test_run_with_a_registered_monitor_records_its_decisions(tmp_path):
     [
         (["--faults", "chekpoint_persistent"], "did you mean 'checkpoint_persistent'?"),
         (["--monitor", "no-such-monitor"], "no monitor named 'no-such-monitor'"),
-        (["--steps", "0"], "--steps must be at least 1"),
-        (["--horizon", "0"], "--horizon must be at least 1"),
+        (["--steps", "0"], "steps must be at least 1, found 0"),
+        (["--horizon", "0"], "horizon must be in 1 .. 20, found 0"),
+        (["--horizon", "21"], "horizon must be in 1 .. 20, found 21"),
+        (["--traffic", "rs"], "no traffic model named 'rs' known; did you mean 'rss'?"),
+        (["--planner", "rul"], "no planner named 'rul' registered; did you mean 'rule'?"),
         (["--video", "out.avi"], "--video must end in .gif or .mp4"),
         (["--fallback", "conservativ"], "did you mean 'conservative'?"),
     ],
