@@ -1,10 +1,16 @@
-"""`SuccessorPredictor`: the monitor's hot path, evaluating on preallocated buffers.
+"""Evaluating a CasADi Function on preallocated buffers: `bind_buffers`, and
+`SuccessorPredictor`, the vehicle model's successors of N candidate commands.
 
 Calling a `casadi.Function` with numpy arguments converts every argument and
 result (about 50–120 µs per call here). `Function.buffer()` instead binds the
 function's inputs and outputs once to memory we own; each evaluation then
 only runs the function. CasADi reads the memory column-major, so a C-ordered
 numpy array of shape (N, 2) is CasADi's 2×N matrix with candidate n in column n.
+
+The monitor's hot path is not `SuccessorPredictor` but its own kernel
+(`rtaa.monitor.kernel.AdmissibilityKernel`: prediction and S_p check in one call),
+which binds its buffers with `bind_buffers`; `SuccessorPredictor` predicts
+successors alone (``bench/model_eval.py`` times it).
 """
 
 from __future__ import annotations

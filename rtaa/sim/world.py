@@ -51,7 +51,7 @@ first, the limit only guards against an endless one."""
 def frames_per_decision(mission: Mission) -> int:
     """Simulation frames in one decision period (`mission.monitor.step`).
 
-    Raises ValueError when the period is not a whole number of frames, since a
+    Raises `ConfigError` when the period is not a whole number of frames, since a
     command would otherwise be held for a period that drifts from the monitor's.
     """
     return frames_per_period(mission.simulation.frequency, mission.monitor.step)

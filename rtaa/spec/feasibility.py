@@ -131,7 +131,7 @@ class FeasibilityBound:
 
     def plan(self, remaining: tuple[str, ...]) -> Plan:
         """The visiting orders tried when `remaining` checkpoints are left (cached;
-        `rtaa.spec.visits`). Raises ValueError for a checkpoint the mission lacks."""
+        `rtaa.spec.visits`). Raises `ConfigError` for a checkpoint the mission lacks."""
         return self._visits.plan(remaining)
 
     # --- the bound ------------------------------------------------------------

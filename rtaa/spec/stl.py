@@ -154,7 +154,7 @@ class StlExport:
     def dataset(self, samples: Iterable[f.Sample]) -> dict[str, list[float]]:
         """RTAMT's offline dataset of a trace with one sample per frame from frame 0.
 
-        Raises ValueError when the samples are not frames 0, 1, 2, … in order.
+        Raises `ConfigError` when the samples are not frames 0, 1, 2, … in order.
         """
         data: dict[str, list[float]] = {"time": []}
         data.update({s.name: [] for s in self.signals})

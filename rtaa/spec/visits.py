@@ -111,7 +111,7 @@ class VisitPlans:
     def plan(self, remaining: tuple[str, ...]) -> Plan:
         """The visiting orders tried when `remaining` checkpoints are left (cached).
 
-        Raises ValueError when `remaining` names a checkpoint the mission lacks.
+        Raises `ConfigError` when `remaining` names a checkpoint the mission lacks.
         """
         plan = self._plans.get(remaining)
         if plan is None:
