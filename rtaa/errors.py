@@ -121,6 +121,9 @@ class CompilerUnavailable(RtaaError, FileNotFoundError):
     """Raised when the C compiler (``$CC``, else ``cc``) cannot be run at all; also a
     ``FileNotFoundError``, which it was before."""
 
+    def __str__(self) -> str:
+        return self.strerror or super().__str__()  # the message alone, without errno
+
 
 class CompilerFailed(RtaaError):
     """Raised when the C compiler runs but cannot build a compiled kernel."""

@@ -23,7 +23,6 @@ __all__ = [
     "environment_message",
     "interrupted_message",
     "output_problem",
-    "seed_problem",
     "write_text",
 ]
 
@@ -37,14 +36,6 @@ def interrupted_message(decisions: int, traced: bool) -> str:
     if traced:
         return f"interrupted; the trace holds {decisions} complete decisions"
     return f"interrupted after {decisions} decisions"
-
-
-def seed_problem(seed: int) -> str | None:
-    """Why `seed` cannot seed an episode, or None."""
-    low, high = SEED_RANGE
-    if low <= seed <= high:
-        return None
-    return f"--seed must lie in {low} .. {high}, found {seed}"
 
 
 def output_problem(path: Path, what: str) -> str | None:

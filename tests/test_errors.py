@@ -74,10 +74,12 @@ def test_a_class_that_replaced_a_builtin_error_is_still_one():
     assert issubclass(ExecutorUnavailable, RuntimeError)
 
 
-def test_unknown_name_reads_like_the_command_line_and_suggests_the_nearest():
+def test_messages_read_like_the_command_line():
     error = UnknownName("monitor", "rtab", ["none", "rtaa"])
     assert str(error) == "no monitor named 'rtab' registered; did you mean 'rtaa'? (none, rtaa)"
     assert str(UnknownName("thing", "x", [], "known")) == "no thing named 'x' known (none)"
+    missing = CompilerUnavailable(2, "no C compiler: 'cc' was not found", "cc")
+    assert str(missing) == "no C compiler: 'cc' was not found" and missing.errno == 2
 
 
 # --- each code, from a real input ----------------------------------------------------
