@@ -13,10 +13,13 @@ import pytest
 from typer.testing import CliRunner
 
 from rtaa.cli import app
+from rtaa.errors import ConfigError, UnknownName
 from rtaa.model.command import Command
-from rtaa.monitor.base import Decision, Violation
+from rtaa.model.reachable import TRAFFIC_MODELS
+from rtaa.monitor.base import Decision, Violation, monitor_for
 from rtaa.sim.runner import EpisodeResult, RunSettings
 from rtaa.sim.trace import StepRecord, TraceWriter, without_timings
+from rtaa.spec.compile import check_file
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "adjacent_early.mission"
@@ -225,9 +228,35 @@ def test_trace_lines_are_strict_json_and_flushed_as_they_are_written(tmp_path):
     assert line["monitor"]["violation"] == "restricted R1" and line["monitor"]["k"] == 2
 
 
-def test_run_settings_reject_a_zero_step_limit():
-    with pytest.raises(ValueError, match="steps"):
-        RunSettings(steps=0)
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"steps": 0}, "steps must be at least 1, found 0"),
+        ({"horizon": 0}, "horizon must be in 1 .. 20, found 0"),
+        ({"seed": -1}, "seed must lie in 0 .. 4294967295, found -1"),
+        ({"deadline": -1.0}, "deadline must be ≥ 0 s, found -1.0"),
+    ],
+)
+def test_run_settings_reject_a_value_out_of_range_once_when_built(settings, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        RunSettings(**settings)
+
+
+@pytest.mark.parametrize(
+    ("settings", "kind"),
+    [({"monitor": "rtab"}, "monitor"), ({"planner": "rul"}, "planner"),
+     ({"fallback": "mcp"}, "fallback"), ({"traffic": "rs"}, "traffic model")],
+)
+def test_run_settings_reject_a_name_that_is_not_registered(settings, kind):
+    with pytest.raises(UnknownName, match=f"no {kind} named") as error:
+        RunSettings(**settings)
+    assert error.value.kind == kind and error.value.known
+
+
+def test_the_traffic_model_reaches_only_the_monitors_whose_options_take_one():
+    mission = check_file(SPEC).mission
+    assert monitor_for("rtaa", mission, traffic="nominal").traffic == TRAFFIC_MODELS["nominal"]
+    assert not hasattr(monitor_for("simplex", mission, traffic="nominal"), "traffic")
 
 
 def test_run_rejects_an_unknown_traffic_model_with_a_hint():
