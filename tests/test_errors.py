@@ -104,17 +104,18 @@ def _trace(tmp_path: Path, text: str) -> Path:
     return path
 
 
-CASES = {
-    SpecError: lambda tmp: ("fmt", str(_bad_spec(tmp))),
-    SourceUnreadable: lambda tmp: ("fmt", str(tmp / "missing.mission")),
-    ReplayError: lambda tmp: ("replay", str(_trace(tmp, "{not json\n"))),
-    TraceUnreadable: lambda tmp: ("replay", str(tmp / "missing.jsonl")),
-    UnknownName: lambda tmp: ("run", str(SPEC), "--monitor", "no-such-monitor", "-q"),
-    ConfigError: lambda tmp: ("run", str(SPEC), "--steps", "0", "-q"),
-    PolicyError: lambda tmp: ("run", str(SPEC), "--policy", str(tmp / "m.zip"), "--trust", "-q"),
-    CampaignError: lambda tmp: ("bench", "--methods", "no-such-method", "-q"),
-    ReportError: lambda tmp: ("bench", "report", str(tmp)),
-    ExecutorUnavailable: lambda tmp: ("bench", "--executor", "ray", "--seeds", "0", "-q"),
+CASES = {  # class: (the exit code the module docstring of rtaa.cli promises, a command line)
+    SpecError: (1, lambda tmp: ("fmt", str(_bad_spec(tmp)))),
+    SourceUnreadable: (2, lambda tmp: ("fmt", str(tmp / "missing.mission"))),
+    ReplayError: (1, lambda tmp: ("replay", str(_trace(tmp, "{not json\n")))),
+    TraceUnreadable: (2, lambda tmp: ("replay", str(tmp / "missing.jsonl"))),
+    UnknownName: (2, lambda tmp: ("run", str(SPEC), "--monitor", "no-such-monitor", "-q")),
+    ConfigError: (2, lambda tmp: ("run", str(SPEC), "--steps", "0", "-q")),
+    PolicyError: (2, lambda tmp: ("run", str(SPEC), "--policy", str(tmp / "m.zip"), "--trust",
+                                  "-q")),
+    CampaignError: (2, lambda tmp: ("bench", "--methods", "no-such-method", "-q")),
+    ReportError: (2, lambda tmp: ("bench", "report", str(tmp))),
+    ExecutorUnavailable: (2, lambda tmp: ("bench", "--executor", "ray", "--seeds", "0", "-q")),
 }
 """A real command line that raises each class (the compiler's two, which need a fresh
 process, are below)."""
@@ -128,12 +129,13 @@ def test_each_exit_code_is_what_the_command_line_returns_for_a_real_input(cls, t
     raised: list[RtaaError] = []
     report = cli._report
     monkeypatch.setattr(cli, "_report", lambda error: (raised.append(error), report(error)))
-    code, out = _cli(*CASES[cls](tmp_path))
+    expected, command = CASES[cls]
+    code, out = _cli(*command(tmp_path))
+    assert code == EXIT_CODES[cls] == expected, out
     if cls in (SpecError, SourceUnreadable):  # fmt reports each file and goes on
-        assert code == EXIT_CODES[cls], out
         return
     assert [type(e) for e in raised] == [cls], out
-    assert code == EXIT_CODES[cls] == exit_code(raised[0])
+    assert exit_code(raised[0]) == expected
     message = " ".join(str(raised[0]).split())
     assert out.strip().splitlines()[0] == f"rtaa: error: {message}"
 
@@ -154,7 +156,7 @@ def test_a_compiler_that_cannot_build_is_its_exit_code_without_a_traceback(cls, 
     cc = str(tmp_path / compiler) if compiler == "no-cc" else compiler
     result = _process("run", str(SPEC), "--steps", "1", "--monitor", "rtaa", "-q",
                       env={"CC": cc, "RTAA_CACHE": ""})
-    assert result.returncode == EXIT_CODES[cls]
+    assert result.returncode == EXIT_CODES[cls] == 2  # an error of the environment
     assert "Traceback" not in result.stderr
     expected = "no C compiler" if cls is CompilerUnavailable else "the C compiler failed"
     assert expected in result.stderr.strip().splitlines()[-1]
