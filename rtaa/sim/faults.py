@@ -18,6 +18,7 @@ from typing import Any, cast
 import gymnasium
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import current_sample
@@ -31,6 +32,8 @@ from rtaa.sim.fault_models import (
     Proximity,
     SpeedFault,
     Traversal,
+    fault_model,
+    register_fault_model,
 )
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import FaultSchedule, FaultSpec, Mission
@@ -48,6 +51,8 @@ __all__ = [
     "Proximity",
     "SpeedFault",
     "Traversal",
+    "fault_model",
+    "register_fault_model",
 ]
 
 
@@ -143,7 +148,7 @@ class FaultInjector(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         self.mission = mission
         self.schedule = schedule
         if activation_delay is not None and not 0 <= activation_delay[0] <= activation_delay[1]:
-            raise ValueError(f"activation_delay must be 0 ≤ low ≤ high, found {activation_delay}")
+            raise ConfigError(f"activation_delay must be 0 ≤ low ≤ high, found {activation_delay}")
         self.activation_delay = activation_delay
         faults: Sequence[FaultSpec] = schedule.faults if schedule is not None else ()
         self.clocks = [FaultClock(f) for f in faults]
@@ -176,8 +181,8 @@ class FaultInjector(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         active = [clock.fault for clock in self.clocks if clock.update(sample)]
         faulty = nominal
         for fault in active:
-            model = FAULT_MODELS[(fault.kind, fault.severity)]
-            faulty = model.corrupt(faulty, state, fault, self.mission)
+            faulty = fault_model(fault.kind, fault.severity).corrupt(
+                faulty, state, fault, self.mission)
         self.last = FaultStep(tuple(f.name for f in active), nominal, faulty)
         return faulty
 

@@ -42,6 +42,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from fractions import Fraction
 
+from rtaa.errors import ConfigError
 from rtaa.spec import formula as f
 from rtaa.spec.frames import FrameCmp, exact, frame_count, frame_of
 from rtaa.spec.mission import Mission
@@ -153,14 +154,14 @@ class StlExport:
     def dataset(self, samples: Iterable[f.Sample]) -> dict[str, list[float]]:
         """RTAMT's offline dataset of a trace with one sample per frame from frame 0.
 
-        Raises ValueError when the samples are not frames 0, 1, 2, … in order.
+        Raises `ConfigError` when the samples are not frames 0, 1, 2, … in order.
         """
         data: dict[str, list[float]] = {"time": []}
         data.update({s.name: [] for s in self.signals})
         for i, sample in enumerate(samples):
             frame = frame_of(sample.time, self.frequency)
             if frame != i:
-                raise ValueError(
+                raise ConfigError(
                     f"sample {i} is at frame {frame}: the STL signals need one sample per "
                     "frame from frame 0"
                 )

@@ -10,6 +10,7 @@ import itertools
 import math
 from dataclasses import dataclass
 
+from rtaa.errors import ConfigError
 from rtaa.spec.mission import Mission, Road
 from rtaa.spec.obligations import Obligation, impossible, span
 
@@ -110,7 +111,7 @@ class VisitPlans:
     def plan(self, remaining: tuple[str, ...]) -> Plan:
         """The visiting orders tried when `remaining` checkpoints are left (cached).
 
-        Raises ValueError when `remaining` names a checkpoint the mission lacks.
+        Raises `ConfigError` when `remaining` names a checkpoint the mission lacks.
         """
         plan = self._plans.get(remaining)
         if plan is None:
@@ -120,7 +121,7 @@ class VisitPlans:
     def _make_plan(self, remaining: tuple[str, ...]) -> Plan:
         unknown = sorted(set(remaining) - self.stops.keys())
         if unknown:
-            raise ValueError(f"progress names unknown checkpoints {unknown}")
+            raise ConfigError(f"progress names unknown checkpoints {unknown}")
         left = set(remaining)
         stops = tuple(s for s in self.stops.values() if s.name in left)
         failure = self._static_failure(stops)
