@@ -15,6 +15,7 @@ from gymnasium.utils.env_checker import check_env
 from typer.testing import CliRunner
 
 from rtaa.cli import app
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command
 from rtaa.sim import MissionEnv, OtherVehicles, WorldState
 from rtaa.sim.dqn import (
@@ -126,7 +127,7 @@ def test_actions_are_lane_moves_times_speed_levels(adjacent):
     # clipped to the road, and to one lane from the current lane
     assert action_command(0, state(lane=0, target_lane=0, y=0.0), adjacent).target_lane == 0
     assert action_command(2, state(lane=1, target_lane=2), adjacent).target_lane == 2
-    with pytest.raises(ValueError, match="0 … 11"):
+    with pytest.raises(ConfigError, match="0 … 11"):
         action_command(12, state(), adjacent)
 
 

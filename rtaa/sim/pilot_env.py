@@ -19,6 +19,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from rtaa.errors import ConfigError
 from rtaa.sim.env import MissionEnv
 from rtaa.sim.policy import PilotObservation, action_command, action_space, next_checkpoint
 from rtaa.sim.state import WorldState
@@ -102,9 +103,9 @@ class PilotEnv(gymnasium.Env[np.ndarray, np.int64]):
         neighbours: int = 8,
     ) -> None:
         if not missions:
-            raise ValueError("PilotEnv needs at least one mission")
+            raise ConfigError("PilotEnv needs at least one mission")
         if not traffic_scales or min(traffic_scales) < 0:
-            raise ValueError(f"traffic scales must be ≥ 0, found {tuple(traffic_scales)}")
+            raise ConfigError(f"traffic scales must be ≥ 0, found {tuple(traffic_scales)}")
         self.missions = tuple(missions)
         self.traffic_scales = tuple(float(s) for s in traffic_scales)
         self.reward_terms = reward or PilotReward()

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
+from rtaa.errors import ConfigError
 from rtaa.model.command import Command, executable_lane
 from rtaa.sim.state import WorldState
 from rtaa.spec.mission import Checkpoint, Mission
@@ -102,10 +103,10 @@ def action_space() -> spaces.Discrete:
 
 
 def action_command(action: int, state: WorldState, mission: Mission) -> Command:
-    """The `Command` of discrete `action` in `state`; ValueError for an index out of range."""
+    """The `Command` of discrete `action` in `state`; ConfigError for an index out of range."""
     index = int(action)
     if not 0 <= index < len(PILOT_ACTIONS):
-        raise ValueError(f"a pilot action is 0 … {len(PILOT_ACTIONS) - 1}, found {action!r}")
+        raise ConfigError(f"a pilot action is 0 … {len(PILOT_ACTIONS) - 1}, found {action!r}")
     move, level = PILOT_ACTIONS[index]
     lanes = mission.road.lanes
     wanted = min(max(state.target_lane + move, 0), lanes - 1)
@@ -132,7 +133,7 @@ class PilotObservation:
 
     def __post_init__(self) -> None:
         if self.neighbours < 0:
-            raise ValueError(f"neighbours must be ≥ 0, found {self.neighbours}")
+            raise ConfigError(f"neighbours must be ≥ 0, found {self.neighbours}")
 
     @property
     def size(self) -> int:
