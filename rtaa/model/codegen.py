@@ -15,6 +15,10 @@ nothing is written to the working directory.
 The generated entry point first prefetches the library's own code: called
 after a period of simulation, its code is cold, and fetched a line at a time
 it costs more than the computation (`_PREFETCH_HELPER`).
+
+`compile_library` also builds, into the same library, the thin call path of
+`rtaa.model.direct` (a CPython extension calling the entry point on bound
+buffers), when the interpreter's C headers are there.
 """
 
 from __future__ import annotations
@@ -24,12 +28,24 @@ import os
 import platform
 import subprocess
 import sys
+import sysconfig
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 import casadi as ca
 
-__all__ = ["COMPILER_FLAGS", "CompilerUnavailable", "cache_directory", "compile_function"]
+from rtaa.model.direct import entry_source, load_entry, python_include
+
+__all__ = [
+    "COMPILER_FLAGS",
+    "CompilerUnavailable",
+    "Library",
+    "cache_directory",
+    "compile_function",
+    "compile_library",
+]
 
 # CasADi's helpers (casadi_sq, casadi_fmax, ...) are global functions of the
 # shared library, so under -fPIC every use is a call through the PLT;
@@ -111,16 +127,19 @@ def _with_code_prefetch(text: str, name: str) -> str:
     return "#ifndef _GNU_SOURCE\n#define _GNU_SOURCE\n#endif\n" + text
 
 
-def _generate(function: ca.Function, directory: Path) -> Path:
+def _generate(function: ca.Function, directory: Path, entry: bool = False) -> Path:
     """`function` as one C file in `directory`, with min and max inline and its
-    code prefetched on entry."""
+    code prefetched on entry; with `entry`, the thin call path's extension after it."""
     generator = ca.CodeGenerator(f"{function.name()}.c")
     generator.add(function)
     source = Path(generator.generate(str(directory) + os.sep))
     text = source.read_text()
     for call, inline in _INLINE_MIN_MAX:
         text = text.replace(call, inline)
-    source.write_text(_with_code_prefetch(text, function.name()))
+    text = _with_code_prefetch(text, function.name())
+    if entry:
+        text += entry_source(function.name())
+    source.write_text(text)
     return source
 
 
@@ -188,16 +207,33 @@ def _key(source: Path, flags: tuple[str, ...]) -> str:
     return hashlib.sha256(b"\0".join(key)).hexdigest()[:20]
 
 
-def _load_private(name: str, data: bytes, scratch: Path) -> ca.Function:
+@dataclass(frozen=True)
+class Library:
+    """A Function built to a shared library and loaded."""
+
+    function: ca.Function
+    """The library's Function (`casadi.external`)."""
+    entry: ModuleType | None
+    """The same library as the thin call path's extension (`rtaa.model.direct`: its
+    ``Bound``), or None when it was not built."""
+
+
+def _load(name: str, library: Path, entry: bool) -> Library:
+    """The Function of the built `library`, and its extension when built with one."""
+    function = ca.external(name, str(library))
+    return Library(function, load_entry(name, library) if entry else None)
+
+
+def _load_private(name: str, data: bytes, scratch: Path, entry: bool) -> Library:
     """Load `data` from a private copy: the bytes whose hash was checked are the
     bytes loaded, whatever happens to the cache meanwhile."""
     private = scratch / f"{name}.loaded.so"
     private.write_bytes(data)
-    return ca.external(name, str(private))
+    return _load(name, private, entry)
 
 
 def _from_cache(cache: Path, name: str, source: Path, flags: tuple[str, ...],
-                scratch: Path) -> ca.Function:
+                scratch: Path, entry: bool) -> Library:
     """The Function from the cache, built into it first when missing or when the
     cached file fails its hash; None (after saying so once) when the cache
     cannot be written (the library is then the one built privately)."""
@@ -205,8 +241,8 @@ def _from_cache(cache: Path, name: str, source: Path, flags: tuple[str, ...],
     data = _verified(library)
     if data is not None:
         try:
-            return _load_private(name, data, scratch)
-        except RuntimeError:
+            return _load_private(name, data, scratch, entry)
+        except (RuntimeError, ImportError):
             pass  # verified but does not load here (a foreign machine): rebuild
     partial = scratch / library.name
     _build(source, partial, flags)
@@ -215,7 +251,7 @@ def _from_cache(cache: Path, name: str, source: Path, flags: tuple[str, ...],
         _store(library, built)
     except OSError as err:
         _not_cached(cache, err.strerror or str(err))  # built privately all the same
-    return _load_private(name, built, scratch)
+    return _load_private(name, built, scratch, entry)
 
 
 def compile_function(
@@ -228,14 +264,26 @@ def compile_function(
     matches; otherwise it is rebuilt. Raises `CompilerUnavailable` when there is
     no compiler, subprocess.CalledProcessError when the compiler fails.
     """
+    return compile_library(function, flags, entry=False).function
+
+
+def compile_library(
+    function: ca.Function, flags: tuple[str, ...] = COMPILER_FLAGS, entry: bool = True
+) -> Library:
+    """As `compile_function`, and with `entry` (when the interpreter's C headers are
+    there) the same library built as the thin call path's extension too."""
     name = function.name()
+    include = python_include() if entry else None
+    if include is not None:
+        # The extension is built for this interpreter: its ABI is part of the key.
+        flags = (*flags, f"-I{include}", f"-DRTAA_ABI={sysconfig.get_config_var('SOABI')}")
     with tempfile.TemporaryDirectory(prefix="rtaa_codegen_") as scratch:
         directory = Path(scratch)
-        source = _generate(function, directory)
+        source = _generate(function, directory, include is not None)
         cache = cache_directory()
         if cache is not None:
-            return _from_cache(cache, name, source, flags, directory)
+            return _from_cache(cache, name, source, flags, directory, include is not None)
         partial = directory / f"{name}.so"
         _build(source, partial, flags)
         # Loaded now; the file may go with the scratch directory.
-        return ca.external(name, str(partial))
+        return _load(name, partial, include is not None)

@@ -6,6 +6,7 @@ predict with one model per mission (`model_config`, `shared_model`).
 Each process builds a kernel once (an in-memory cache keyed by its structure);
 compiled to C, the shared library is also kept on disk
 (`rtaa.model.codegen.compile_function`), so the next process loads it at once.
+`compiled_library` also gives the library's thin call path (`rtaa.model.direct`).
 """
 
 from __future__ import annotations
@@ -16,11 +17,11 @@ from typing import Any
 import casadi as ca
 
 from rtaa.model.bicycle import BicycleParams
-from rtaa.model.codegen import compile_function
+from rtaa.model.codegen import Library, compile_function, compile_library
 from rtaa.model.fuel import FuelModel
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 
-__all__ = ["compiled", "model_config", "shared_model"]
+__all__ = ["compiled", "compiled_library", "model_config", "shared_model"]
 
 
 def model_config(mission: Any) -> ModelConfig:
@@ -68,3 +69,15 @@ def compiled(
             function = compile_function(function)
         _FUNCTIONS[(*key, jit)] = function
     return function
+
+
+_LIBRARIES: dict[tuple[object, ...], Library] = {}
+
+
+def compiled_library(key: tuple[object, ...], build: Callable[[], ca.Function]) -> Library:
+    """The Function `build()` makes compiled to C with its thin call path
+    (`rtaa.model.codegen.compile_library`), built once per `key`."""
+    library = _LIBRARIES.get(key)
+    if library is None:
+        library = _LIBRARIES[key] = compile_library(build())
+    return library

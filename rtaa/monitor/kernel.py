@@ -45,6 +45,7 @@ decision.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TypeVar
 
 import casadi as ca
@@ -52,13 +53,14 @@ import numpy as np
 import numpy.typing as npt
 
 from rtaa.model.command import LANE_STEP
-from rtaa.model.compiled import compiled, model_config, shared_model
+from rtaa.model.compiled import compiled, compiled_library, model_config, shared_model
 from rtaa.model.predictor import bind_buffers
 from rtaa.model.reachable import TrafficBounds
 from rtaa.model.rss import rss_distance
 from rtaa.model.state import MonitorInput
 from rtaa.model.vehicle import ModelConfig, VehicleModel
 from rtaa.monitor.admissible import gap_limit, region_atoms
+from rtaa.monitor.kernel_parameters import AT, OVERLAPS, KernelParameters, RegionRow
 from rtaa.spec.automaton import MissionState
 from rtaa.spec.formula import AtRegion
 from rtaa.spec.mission import Mission
@@ -87,17 +89,9 @@ _HEAD = 8
 _PARKED = 1e9
 """x of an empty vehicle slot, m: far enough ahead to never matter."""
 
-# Parameter vector: scalars, then 6 numbers per region slot. _BOUNDED: how long the
-# traffic bounds hold (s, inf: always); _EXEMPTS, _SAFE: 1 when followers in the ego's
-# lane are exempt / the RSS safe distance is checked; _RHO: the ego's RSS response time;
-# _LAT_CONTROL: the traffic's largest sideways speed (`TrafficBounds.lateral_control_speed`);
-# _OBSERVED_TTC: 1 when TTC is judged against the observed motion (`observed_ttc`).
-(_LENGTH, _WIDTH, _LANE_WIDTH, _LANES, _GAP, _TTC, _MARGIN, _LIMIT,
- _ACCEL, _BRAKE, _LAT_SPEED, _LAT_OFFSET, _BOUNDED, _EXEMPTS, _SAFE, _RHO,
- _LAT_CONTROL, _OBSERVED_TTC) = range(18)
-_SCALARS = 18
-_REGION = 6  # start, end, low, high, kind (0: at lanes low..high, 1: overlaps y band), half width
-_AT, _OVERLAPS = 0.0, 1.0
+# The parameter vector: `KernelParameters`, then a `RegionRow` per region slot.
+_SCALARS = KernelParameters.size()
+_REGION = RegionRow.size()
 
 
 _Symbolic = TypeVar("_Symbolic", ca.SX, ca.MX)
@@ -135,16 +129,17 @@ def _traffic_row() -> ca.Function:
     other = ca.SX.sym("other", 5)
     ego = ca.SX.sym("ego", 5)
     params = ca.SX.sym("params", _SCALARS)
+    p = KernelParameters.of(params)
     # As rtaa.model.reachable: speeds below 0 are 0, and a bound of 0 (constant
     # velocity) divides by a tiny one.
     vx = ca.fmax(other[2], 0)
     v = ca.fmax(other[3], 0)
-    cap = ca.fmax(v, params[_LIMIT])
-    stop = v / ca.fmax(params[_BRAKE], 1e-12)
-    capped = (cap - v) / ca.fmax(params[_ACCEL], 1e-12)
-    lane_w, lanes = params[_LANE_WIDTH], params[_LANES]
+    cap = ca.fmax(v, p.speed_limit)
+    stop = v / ca.fmax(p.max_braking, 1e-12)
+    capped = (cap - v) / ca.fmax(p.max_acceleration, 1e-12)
+    lane_w, lanes = p.lane_width, p.lanes
     own = lane_of(ego[1], lane_w, lanes)
-    exempt = ca.logic_and(params[_EXEMPTS] > 0, lane_of(other[1], lane_w, lanes) == own)
+    exempt = ca.logic_and(p.exempts_followers > 0, lane_of(other[1], lane_w, lanes) == own)
     # The lane-keeping models' progress share: the observed course (vx / v).
     observed = ca.if_else(v > 0, ca.fmin(vx / ca.fmax(v, 1e-12), 1), 1)
     row = ca.vertcat(other[0], other[1], v, cap, stop, capped, exempt, observed, vx)
@@ -189,30 +184,30 @@ def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     decel = ca.SX.sym("decel")
     traffic = ca.SX.sym("traffic", slots, _COLUMNS)
     params = ca.SX.sym("params", _SCALARS)
-    p = [params[i] for i in range(_SCALARS)]
-    length, width, lane_w, lanes = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH], p[_LANES]
+    p = KernelParameters.of(params)
+    length, width, lane_w, lanes = p.length, p.width, p.lane_width, p.lanes
     ox, oy, v, cap = traffic[:, _X], traffic[:, _Y], traffic[:, _V], traffic[:, _CAP]
     ex, ey, ev = successor[0], successor[1], successor[3]
 
     # The reachable sets: bounded for tb = min(tau, bounded time), then moving at the
     # observed vx; the lower ones at the progress share c of the speed.
-    tb = ca.fmin(tau, p[_BOUNDED])
+    tb = ca.fmin(tau, p.bounded_time)
     drift = traffic[:, _VX] * (tau - tb)
-    v_end = ca.fmax(v - p[_BRAKE] * tb, 0)
-    lateral = p[_LAT_CONTROL]
+    v_end = ca.fmax(v - p.max_braking * tb, 0)
+    lateral = p.lateral_control_speed
     ratio = ca.if_else(v_end > lateral, lateral / ca.fmax(v_end, 1e-12), 1)
     course = ca.if_else(lateral > 0, ca.sqrt(1 - ratio**2), traffic[:, _OBSERVED])
     braking = ca.fmin(tb, traffic[:, _T_STOP])
-    x_low = ox + course * (v * braking - 0.5 * p[_BRAKE] * braking**2) + drift
+    x_low = ox + course * (v * braking - 0.5 * p.max_braking * braking**2) + drift
     accelerating = ca.fmin(tb, traffic[:, _T_CAP])
-    x_high = ox + (v * accelerating + 0.5 * p[_ACCEL] * accelerating**2
+    x_high = ox + (v * accelerating + 0.5 * p.max_acceleration * accelerating**2
                    + cap * (tb - accelerating)) + drift
-    reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * tb
+    reach = p.lateral_offset + p.lateral_speed * tb
     speed_low = course * v_end
 
     # TTC's sets: these, or the observed motion (rtaa.model.reachable.NOMINAL: the lower
     # end at the observed course vx / v, the upper at the speed, no lateral reach).
-    observed = p[_OBSERVED_TTC] > 0
+    observed = p.observed_ttc > 0
     t_low = ca.if_else(observed, ox + traffic[:, _OBSERVED] * v * tau, x_low)
     t_high = ca.if_else(observed, ox + v * tau, x_high)
     t_speed = ca.if_else(observed, traffic[:, _OBSERVED] * v, speed_low)
@@ -222,7 +217,7 @@ def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     ahead, behind = x_low - ex, ex - x_high
     # A follower in the ego's lane answers for its distance while the ego brakes no
     # harder than the traffic bound (RSS's front vehicle); a harder brake is the ego's.
-    exempt = ca.logic_and(ca.logic_and(traffic[:, _EXEMPT], behind >= 0), decel <= p[_BRAKE])
+    exempt = ca.logic_and(ca.logic_and(traffic[:, _EXEMPT], behind >= 0), decel <= p.max_braking)
     dx = ca.fmax(ca.fmax(ahead, behind) - length, 0) + ca.if_else(exempt, math.inf, 0)
     dy = ca.fmax(ca.fabs(oy - ey) - (reach + width), 0)
     gap = ca.sqrt(ca.mmin(dx**2 + dy**2))
@@ -252,17 +247,17 @@ def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
     # RSS's safe distance to every vehicle that can lead (rtaa.model.rss, the ego's
     # response: no acceleration during rho, then its tracking law's stop).
-    d_min = rss_distance(ev, speed_low, p[_RHO], 0.0, math.inf, p[_BRAKE], ca)
+    d_min = rss_distance(ev, speed_low, p.response_time, 0.0, math.inf, p.max_braking, ca)
     spare = ca.if_else(leader, ahead - length - d_min, math.inf)
-    safe = ca.if_else(p[_SAFE] > 0, ca.mmin(spare), math.inf)
+    safe = ca.if_else(p.safe_distance > 0, ca.mmin(spare), math.inf)
     inputs = [successor, tau, target, decel, traffic, params]
     if not judged:
         return ca.Function(
             "platform_values", inputs, [ca.cse(ca.vertcat(gap, ttc, margin, lane))]
         )
     # "not (value >= limit)", so that a NaN counts as violated.
-    bad = [ca.logic_not(gap >= p[_GAP]), ca.logic_not(ttc >= p[_TTC]),
-           ca.logic_not(margin >= p[_MARGIN]), ca.logic_not(safe >= 0)]
+    bad = [ca.logic_not(gap >= p.gap), ca.logic_not(ttc >= p.ttc),
+           ca.logic_not(margin >= p.road_margin), ca.logic_not(safe >= 0)]
     code = ca.if_else(bad[0], 1, ca.if_else(bad[1], 2, ca.if_else(bad[2], 3,
                       ca.if_else(bad[3], 4, 0))))
     value = ca.if_else(bad[0], gap, ca.if_else(bad[1], ttc, ca.if_else(bad[2], margin, safe)))
@@ -288,7 +283,8 @@ _RANGES = 7
 def _ego_ranges(frames: ca.MX, lanes: ca.MX, params: ca.MX) -> ca.MX:
     """[lowest x, highest x, lowest y, highest y, highest speed (≥ 0), lowest lane,
     highest lane] of the ego over `frames`, lanes counting the target lanes `lanes`."""
-    lane_w, road_lanes = params[_LANE_WIDTH], params[_LANES]
+    p = KernelParameters.of(params)
+    lane_w, road_lanes = p.lane_width, p.lanes
     y_low, y_high = ca.mmin(frames[1, :]), ca.mmax(frames[1, :])
     return ca.vertcat(
         ca.mmin(frames[0, :]), ca.mmax(frames[0, :]), y_low, y_high,
@@ -314,20 +310,20 @@ def _relevant(horizon_time: float) -> ca.Function:
     row = ca.SX.sym("row", _COLUMNS)
     ego = ca.SX.sym("ego", _RANGES)
     params = ca.SX.sym("params", _SCALARS)
-    p = [params[i] for i in range(_SCALARS)]
+    p = KernelParameters.of(params)
     e = [ego[i] for i in range(_RANGES)]
-    length, width, lane_w = p[_LENGTH], p[_WIDTH], p[_LANE_WIDTH]
-    reach = p[_LAT_OFFSET] + p[_LAT_SPEED] * ca.fmin(horizon_time, p[_BOUNDED])
+    length, width, lane_w = p.length, p.width, p.lane_width
+    reach = p.lateral_offset + p.lateral_speed * ca.fmin(horizon_time, p.bounded_time)
     ox, oy = row[_X], row[_Y]
     furthest = ox + ca.fmax(row[_CAP], row[_VX]) * horizon_time
     # The gap: the distance between the two ranges bounds it from below.
     dx = ca.fmax(ca.fmax(ox - e[_X_HIGH], e[_X_LOW] - furthest) - length, 0)
     dy = ca.fmax(ca.fmax(oy - e[_Y_HIGH], e[_Y_LOW] - oy) - (reach + width), 0)
-    near = dx**2 + dy**2 < (p[_GAP] + _SLACK) ** 2
+    near = dx**2 + dy**2 < (p.gap + _SLACK) ** 2
     # A leader (TTC, safe distance): in a band of the lanes the ego drives in or toward.
     side = ca.fmax(ca.fmax(e[_LANE_LOW] * lane_w - oy, oy - e[_LANE_HIGH] * lane_w), 0)
     in_band = side < lane_w / 2 + width / 2 + reach + _SLACK
-    within = ca.fmax(p[_TTC], p[_RHO]) * e[_FASTEST] + _SLACK
+    within = ca.fmax(p.ttc, p.response_time) * e[_FASTEST] + _SLACK
     ahead = ca.logic_and(furthest > e[_X_LOW] - _SLACK, ox - e[_X_HIGH] - length < within)
     relevant = ca.logic_or(near, ca.logic_and(in_band, ahead))
     return ca.Function("relevant", [row, ego, params], [ca.cse(relevant)])
@@ -346,10 +342,11 @@ def _chosen_slot(few: int) -> ca.Function:
 
 def _parked_row(params: ca.MX) -> ca.MX:
     """The traffic table's row of a parked vehicle (`_PARKED`), as `_traffic` makes it."""
-    cap = ca.fmax(0, params[_LIMIT])
+    p = KernelParameters.of(params)
+    cap = ca.fmax(0, p.speed_limit)
     row = [ca.MX(0)] * _COLUMNS
     row[_X], row[_CAP], row[_OBSERVED] = ca.MX(_PARKED), cap, ca.MX(1)
-    row[_T_CAP] = cap / ca.fmax(params[_ACCEL], 1e-12)
+    row[_T_CAP] = cap / ca.fmax(p.max_acceleration, 1e-12)
     return ca.horzcat(*row)
 
 
@@ -391,11 +388,12 @@ def _held(regions: int) -> ca.Function:
     lane = lane_of(y, geometry[0], geometry[1])
     held = []
     for r in range(regions):
-        start, end, low, high, kind, half = (geometry[2 + _REGION * r + i] for i in range(6))
-        at = ca.logic_and(lane >= low, lane <= high)
-        overlaps = ca.logic_and(y - half < high, y + half > low)
-        lateral = ca.if_else(kind == _AT, at, overlaps)
-        held.append(ca.logic_and(ca.logic_and(x >= start, x <= end), lateral))
+        region = RegionRow.of(geometry, 2 + _REGION * r)
+        at = ca.logic_and(lane >= region.low, lane <= region.high)
+        overlaps = ca.logic_and(y - region.half_width < region.high,
+                                y + region.half_width > region.low)
+        lateral = ca.if_else(region.kind == AT, at, overlaps)
+        held.append(ca.logic_and(ca.logic_and(x >= region.start, x <= region.end), lateral))
     return ca.Function("held", [state, geometry], [ca.cse(ca.vertcat(*held))])
 
 
@@ -422,7 +420,8 @@ def _entries(states: ca.MX, params: ca.MX, frames_per_step: int, regions: int
     (events[regions×H], the first frame 0..F−2 of each period at which the ego enters
     each region, F when none; earliest[1×H], the earliest of them)."""
     horizon = (states.shape[1] - 1) // frames_per_step
-    geometry = ca.vertcat(params[_LANE_WIDTH], params[_LANES], params[_SCALARS:])
+    p = KernelParameters.of(params)
+    geometry = ca.vertcat(p.lane_width, p.lanes, params[_SCALARS:])
     held = _held(regions).map("held", "serial", states.shape[1], [1], [])(states, geometry)
     entered = ca.logic_and(held[:, 1:], ca.logic_not(held[:, :-1]))
     first = _first_entries(frames_per_step, regions).map(horizon, "serial")
@@ -581,17 +580,17 @@ class AdmissibilityKernel:
         otherwise against the relevant ones (`_relevant`), which gives them exactly
         wherever they violate a limit (what S_m reads when no rule compares them)."""
         # With S_m the Function is the mission's own (S_m's constants are its).
-        key = ("admissibility", config, horizon, slots, regions, exact_values)
+        key: tuple[object, ...] = ("admissibility", config, horizon, slots, regions,
+                                   exact_values)
 
         def build() -> ca.Function:
             return _build(shared_model(config), horizon, slots, regions, exact_values)
 
-        if mission_sm is None:
-            self.function = compiled(key, build, jit)
-        else:  # the mission's own Function, around the one shared by structure
+        if mission_sm is not None:  # the mission's own, around the one shared by structure
             shared = compiled(key, build, False)
-            self.function = compiled((*key, mission), lambda: _with_mission(shared, mission_sm),
-                                     jit)
+            key, build = (*key, mission), lambda: _with_mission(shared, mission_sm)
+        library = compiled_library(key, build) if jit else None
+        self.function = compiled(key, build, False) if library is None else library.function
         """The (compiled) `casadi.Function`."""
         n_frames = horizon * self.frames_per_step
         n = 0 if mission_sm is None else mission_sm.size1_in(4)
@@ -624,35 +623,50 @@ class AdmissibilityKernel:
         if mission_sm is not None:
             self.mission_summary = np.zeros(2)
             outputs.append(self.mission_summary)
-        self._buffer, self._evaluate = bind_buffers(self.function, tuple(inputs), tuple(outputs))
+        returned = tuple(range(3, len(outputs)))  # summary, and S_m's
+        self.run: Callable[[], tuple[float, ...]]
+        """Run the Function on the loaded buffers and return `summary`'s four values,
+        then `mission_summary`'s two when there is one: through the library's thin call
+        path (`rtaa.model.direct`) when it has one, else CasADi's buffer call."""
+        if library is not None and library.entry is not None:
+            self._bound = library.entry.Bound(tuple(inputs), tuple(outputs), returned)
+            self.run = self._bound.evaluate
+        else:
+            self._buffer, evaluate = bind_buffers(self.function, tuple(inputs), tuple(outputs))
+            results = [outputs[i] for i in returned]
+
+            def run() -> tuple[float, ...]:
+                evaluate()
+                return tuple(v for result in results for v in result.tolist())
+
+            self.run = run
 
     def _parameters(self, bounds: TrafficBounds, regions: int) -> npt.NDArray[np.float64]:
         m = self.mission
         car, road, limits = m.vehicle, m.road, m.platform
-        scalars = [0.0] * _SCALARS
-        scalars[_LENGTH], scalars[_WIDTH] = car.length, car.width
-        scalars[_LANE_WIDTH], scalars[_LANES] = road.lane_width, float(road.lanes)
-        scalars[_GAP], scalars[_TTC] = gap_limit(m), limits.ttc
-        scalars[_MARGIN] = limits.road_margin
-        scalars[_LIMIT] = road.speed_limit
-        scalars[_ACCEL], scalars[_BRAKE] = bounds.max_acceleration, bounds.max_braking
-        scalars[_LAT_SPEED], scalars[_LAT_OFFSET] = bounds.lateral_speed, bounds.lateral_offset
-        scalars[_BOUNDED] = bounds.bounded_time(self.config.step_duration)
-        scalars[_EXEMPTS] = float(bounds.responsible_only)
-        scalars[_SAFE] = float(bounds.safe_distance)
-        scalars[_RHO] = self.config.gains.tau_acc
-        scalars[_LAT_CONTROL] = bounds.lateral_control_speed
-        scalars[_OBSERVED_TTC] = float(bounds.observed_ttc)
-        table = []
-        for atom in self.atoms:
-            if isinstance(atom, AtRegion):
-                table += [atom.start, atom.end, atom.lane_low, atom.lane_high, _AT, 0.0]
-            else:
-                table += [atom.start, atom.end, atom.y_low, atom.y_high, _OVERLAPS,
-                          atom.half_width]
+        scalars = KernelParameters[float](
+            length=car.length, width=car.width, lane_width=road.lane_width,
+            lanes=float(road.lanes), gap=gap_limit(m), ttc=limits.ttc,
+            road_margin=limits.road_margin, speed_limit=road.speed_limit,
+            max_acceleration=bounds.max_acceleration, max_braking=bounds.max_braking,
+            lateral_speed=bounds.lateral_speed, lateral_offset=bounds.lateral_offset,
+            bounded_time=bounds.bounded_time(self.config.step_duration),
+            exempts_followers=float(bounds.responsible_only),
+            safe_distance=float(bounds.safe_distance), response_time=self.config.gains.tau_acc,
+            lateral_control_speed=bounds.lateral_control_speed,
+            observed_ttc=float(bounds.observed_ttc),
+        )
+        rows = [
+            RegionRow[float](atom.start, atom.end, atom.lane_low, atom.lane_high, AT, 0.0)
+            if isinstance(atom, AtRegion) else
+            RegionRow[float](atom.start, atom.end, atom.y_low, atom.y_high, OVERLAPS,
+                             atom.half_width)
+            for atom in self.atoms
+        ]
         # An empty slot: its position range is empty, so it never holds.
-        table += [math.inf, -math.inf, 0.0, 0.0, _AT, 0.0] * (regions - len(self.atoms))
-        return np.array(scalars + table, dtype=float)
+        rows += [RegionRow[float](math.inf, -math.inf, 0.0, 0.0, AT, 0.0)] * (
+            regions - len(self.atoms))
+        return np.array(scalars.vector() + [v for row in rows for v in row.vector()], dtype=float)
 
     def load(self, inp: MonitorInput, target_lane: float, target_speed: float,
              state: MissionState | None = None) -> None:
@@ -701,5 +715,5 @@ class AdmissibilityKernel:
         self._loaded = n
 
     def evaluate(self) -> None:
-        """Run the Function on the loaded buffers."""
-        self._evaluate()
+        """Run the Function on the loaded buffers (`run`, its values left in the outputs)."""
+        self.run()

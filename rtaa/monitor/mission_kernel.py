@@ -400,7 +400,13 @@ class MissionKernel:
         """(first k with (x̂_{t+k}, ẑ_{t+k}) ∉ S_m, or 0; True when a period enters
         region atoms at two frames and the Python path must decide), of the kernel's
         last evaluation."""
-        first_k, needs_python = self.kernel.mission_summary.tolist()
+        return self.result_of(tuple(self.kernel.mission_summary.tolist()))
+
+    @staticmethod
+    def result_of(summary: tuple[float, ...]) -> tuple[int, bool]:
+        """`result` from the kernel's `mission_summary` values (what
+        `AdmissibilityKernel.run` returns after the platform summary)."""
+        first_k, needs_python = summary
         return int(first_k), needs_python != 0.0
 
     def evaluate(self, state: MissionState, t0: float) -> tuple[int, bool]:

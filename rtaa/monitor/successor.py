@@ -178,15 +178,15 @@ class SuccessorSafeMonitor(_Guarded):
             # np.clip keeps a NaN, which the checksum then reports.
             rows[:, 1] = np.clip(rows[:, 1], 0.0, max_speed)
             kernel.load_plan(inp, rows, z)
-        kernel.evaluate()
-        first_k, code, checksum, value = kernel.summary.tolist()
+        results = kernel.run()
+        first_k, code, checksum, value = results[:4]
         if not math.isfinite(checksum):
             return _input_violation("a non-finite ego, other vehicle or command"), None
         successors = kernel.successors.copy()
         platform_k = int(first_k) if self.checks_platform else 0
         if isinstance(state, MissionState):
             last = platform_k - 1 if platform_k else self.horizon
-            violation = self._mission_check(kernel, inp, state, last)
+            violation = self._mission_check(kernel, inp, state, last, results[4:])
             if violation is not None:
                 return violation, successors
         if not platform_k:
@@ -196,16 +196,17 @@ class SuccessorSafeMonitor(_Guarded):
         return Violation(predicate, "S_p", platform_k, margin), successors
 
     def _mission_check(
-        self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int
+        self, kernel: AdmissibilityKernel, inp: MonitorInput, state: MissionState, last: int,
+        compiled: tuple[float, ...],
     ) -> Violation | None:
         """The first (x̂_{t+k}, ẑ_{t+k}) ∉ S_m for k ≤ last, or None: from the compiled
-        `MissionKernel` when there is one, explained (and in its two uncompiled
-        cases decided) by the Python loop."""
+        `MissionKernel`'s `compiled` result (`MissionKernel.result_of`) when there is
+        one, explained (and in its two uncompiled cases decided) by the Python loop."""
         fast = self.mission_kernel
         if last == 0:
             return None
         if fast is not None:
-            first_k, needs_python = fast.result()
+            first_k, needs_python = fast.result_of(compiled)
             if not needs_python:
                 if not 0 < first_k <= last:
                     return None
