@@ -20,7 +20,9 @@ most commands and so checks S_p at every frame and S_m along all H successors;
 Those are repeated calls on recorded states. In an episode each decision comes
 after a period of simulation, with the caches cold; `--episodes N` also runs N
 guarded episodes per traffic size (seeds 0..N−1, H = 4) and prints the
-`Decision.elapsed` of every decision taken in them.
+`Decision.elapsed` of every decision taken in them, beside the numpy twin's
+time on the same decisions (judged afterwards: at milliseconds a decision, cold
+caches do not change its figure) and the ratio of the medians.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import numpy as np
 from rtaa.model.command import Command
 from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.model.state import MonitorInput
+from rtaa.monitor.base import Decision
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.sim.env import MissionEnv
@@ -100,17 +103,31 @@ def breakdown(monitor: SuccessorSafeMonitor, states, repeat: int) -> None:
     # What is left is Python: the checks around the call and the Decision.
 
 
-def in_episodes(mission: Mission, episodes: int, traffic: str) -> list[float]:
-    """Decision.elapsed, µs, of every decision of `episodes` guarded episodes."""
+def in_episodes(mission: Mission, episodes: int, traffic: str
+                ) -> tuple[list[float], list[tuple[MonitorInput, Command]]]:
+    """Decision.elapsed, µs, of every decision of `episodes` guarded episodes, and
+    the (input, u_nom) each judged."""
     elapsed = []
-    for seed in range(episodes):
-        # Decision.elapsed times the monitor alone; the paper's fallback drives the rejections.
-        settings = RunSettings(seed=seed, monitor="rtaa", horizon=4, traffic=traffic,
-                               fallback="conservative")
-        for record in run_episode(mission, settings).records:
-            if record.decision is not None:
-                elapsed.append(record.decision.elapsed * 1e6)
-    return elapsed
+    judged: list[tuple[MonitorInput, Command]] = []
+    decide = SuccessorSafeMonitor.decide
+
+    def recorded(monitor: SuccessorSafeMonitor, inp: MonitorInput, u: Command) -> Decision:
+        judged.append((inp, u))
+        return decide(monitor, inp, u)
+
+    SuccessorSafeMonitor.decide = recorded  # type: ignore[method-assign]
+    try:
+        for seed in range(episodes):
+            # Decision.elapsed times the monitor alone; the paper's fallback drives the
+            # rejections.
+            settings = RunSettings(seed=seed, monitor="rtaa", horizon=4, traffic=traffic,
+                                   fallback="conservative")
+            for record in run_episode(mission, settings).records:
+                if record.decision is not None:
+                    elapsed.append(record.decision.elapsed * 1e6)
+    finally:
+        SuccessorSafeMonitor.decide = decide  # type: ignore[method-assign]
+    return elapsed, judged
 
 
 def main() -> None:
@@ -151,9 +168,14 @@ def main() -> None:
             if args.breakdown:
                 breakdown(compiled, states, args.repeat)
         if args.episodes:
-            taken = in_episodes(mission, args.episodes, args.traffic)
+            taken, judged = in_episodes(mission, args.episodes, args.traffic)
+            reference = NumpyReferenceMonitor(mission, horizon=4, traffic=args.traffic)
+            slow = timings_us(reference.decide, judged, 1)[0]
             print(f" 4 {vehicles:>4} | in {args.episodes} episodes, {len(taken)} decisions: "
-                  f"median {statistics.median(taken):.1f} µs, p99 {percentile(taken, 99):.1f} µs")
+                  f"median {statistics.median(taken):.1f} µs, p99 {percentile(taken, 99):.1f} µs"
+                  f" | numpy on them: median {statistics.median(slow):.1f} µs, p99 "
+                  f"{percentile(slow, 99):.1f} µs | ratio "
+                  f"{statistics.median(slow) / statistics.median(taken):.0f}")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
