@@ -44,6 +44,23 @@ def test_bound_returns_the_outputs_asked_for_and_writes_every_output():
     assert returned == (*expected[2], *expected[0])
     x[0] = math.nan  # the buffers are read at every call
     assert math.isnan(bound.evaluate()[1])
+    bound.put(0, (0.5,))  # from the start of the input: the rest stays
+    np.testing.assert_array_equal(x, [0.5, -2.0])
+    bound.put(1, (1, 2.0, np.float64(3.0)))
+    np.testing.assert_array_equal(y.ravel(), [1.0, 2.0, 3.0, 3.0, 4.0, 5.0])
+
+
+@pytest.mark.parametrize("args, error", [
+    ((0, (1.0, 2.0, 3.0)), ValueError), ((2, (1.0,)), ValueError), ((0, [1.0]), TypeError),
+    ((0, ("a",)), TypeError), ((0,), TypeError),
+], ids=["too many", "no such input", "not a tuple", "not a number", "no values"])
+def test_put_refuses_what_does_not_fit(args, error):
+    library = compile_library(_toy())
+    assert library.entry is not None
+    bound = library.entry.Bound((np.zeros(2), np.zeros(6)), (np.zeros(2), np.zeros(3),
+                                                              np.zeros(1)), ())
+    with pytest.raises(error):
+        bound.put(*args)
 
 
 @pytest.mark.parametrize("inputs, outputs, returned, error", [

@@ -8,9 +8,11 @@ is cold and that alone costs more than 10 µs of a decision. The extension
 same compiler step (`rtaa.model.codegen.compile_library`): the one library is
 both CasADi's external Function and a Python module whose `Bound` holds the
 input and output buffers (the buffer protocol, checked once against the
-Function's own sparsity) and whose ``evaluate()`` calls the generated entry
-point with them (``METH_NOARGS``) and returns the values of the outputs it was
-asked for as a tuple of floats, so the caller makes no numpy call to read them.
+Function's own sparsity; writable float64, inputs too) and whose ``evaluate()``
+calls the generated entry point with them (``METH_NOARGS``) and returns the
+values of the outputs it was asked for as a tuple of floats, so the caller makes
+no numpy call to read them; ``put(i, values)`` (``METH_FASTCALL``) writes a
+tuple of floats into input i without numpy's conversion of a sequence.
 CasADi stays the definition and the code generator; the machine code run is the
 same generated function either way.
 
@@ -68,10 +70,10 @@ static casadi_int rtaa_nnz(const casadi_int *sp) {
   return sp[2] == 1 ? sp[0] * sp[1] : sp[2 + sp[1]];
 }
 
-static int rtaa_take(rtaa_Bound *self, PyObject *array, const casadi_int *sp, int writable,
+static int rtaa_take(rtaa_Bound *self, PyObject *array, const casadi_int *sp,
                      const char *what, Py_ssize_t i) {
   Py_buffer *view = &self->views[self->n_views];
-  int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+  int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE;
   if (PyObject_GetBuffer(array, view, flags) < 0) return -1;
   self->n_views++;
   if (view->itemsize != (Py_ssize_t) sizeof(casadi_real) || !view->format
@@ -135,14 +137,14 @@ static PyObject *rtaa_new(PyTypeObject *type, PyObject *args, PyObject *kwargs) 
     return PyErr_NoMemory();
   }
   for (i = 0; i < n_in; ++i) {
-    if (rtaa_take(self, PyTuple_GET_ITEM(inputs, i), RTAA_NAME_sparsity_in(i), 0, "input", i)) {
+    if (rtaa_take(self, PyTuple_GET_ITEM(inputs, i), RTAA_NAME_sparsity_in(i), "input", i)) {
       Py_DECREF(self);
       return NULL;
     }
     self->arg[i] = (const casadi_real *) self->views[i].buf;
   }
   for (i = 0; i < n_out; ++i) {
-    if (rtaa_take(self, PyTuple_GET_ITEM(outputs, i), RTAA_NAME_sparsity_out(i), 1, "output", i)) {
+    if (rtaa_take(self, PyTuple_GET_ITEM(outputs, i), RTAA_NAME_sparsity_out(i), "output", i)) {
       Py_DECREF(self);
       return NULL;
     }
@@ -192,9 +194,41 @@ static PyObject *rtaa_evaluate(rtaa_Bound *self, PyObject *unused) {
   return values;
 }
 
+/* put(i, values): the floats of the tuple `values` into input i, from its start. */
+static PyObject *rtaa_put(rtaa_Bound *self, PyObject *const *args, Py_ssize_t nargs) {
+  Py_ssize_t i, j, n;
+  casadi_real *buffer;
+  if (nargs != 2 || !PyTuple_Check(args[1])) {
+    PyErr_SetString(PyExc_TypeError, "put(input, values): an input index and a tuple");
+    return NULL;
+  }
+  i = PyLong_AsSsize_t(args[0]);
+  if (i == -1 && PyErr_Occurred()) return NULL;
+  if (i < 0 || i >= (Py_ssize_t) RTAA_NAME_n_in()) {
+    PyErr_Format(PyExc_ValueError, "input %zd: the Function has %zd inputs", i,
+                 (Py_ssize_t) RTAA_NAME_n_in());
+    return NULL;
+  }
+  n = PyTuple_GET_SIZE(args[1]);
+  if (n > self->views[i].len / (Py_ssize_t) sizeof(casadi_real)) {
+    PyErr_Format(PyExc_ValueError, "input %zd holds %zd numbers, given %zd", i,
+                 self->views[i].len / (Py_ssize_t) sizeof(casadi_real), n);
+    return NULL;
+  }
+  buffer = (casadi_real *) self->views[i].buf;
+  for (j = 0; j < n; ++j) {
+    double value = PyFloat_AsDouble(PyTuple_GET_ITEM(args[1], j));
+    if (value == -1.0 && PyErr_Occurred()) return NULL;
+    buffer[j] = value;
+  }
+  Py_RETURN_NONE;
+}
+
 static PyMethodDef rtaa_methods[] = {
   {"evaluate", (PyCFunction) rtaa_evaluate, METH_NOARGS,
    "Run the Function on the bound buffers; the returned outputs' values as floats."},
+  {"put", (PyCFunction) (void (*)(void)) rtaa_put, METH_FASTCALL,
+   "put(input, values): write the floats of a tuple into an input buffer, from its start."},
   {NULL, NULL, 0, NULL}
 };
 

@@ -44,6 +44,7 @@ decision.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import TypeVar
@@ -628,9 +629,11 @@ class AdmissibilityKernel:
         """Run the Function on the loaded buffers and return `summary`'s four values,
         then `mission_summary`'s two when there is one: through the library's thin call
         path (`rtaa.model.direct`) when it has one, else CasADi's buffer call."""
+        self._put_head: Callable[[tuple[float, ...]], None] = self._write_head
         if library is not None and library.entry is not None:
             self._bound = library.entry.Bound(tuple(inputs), tuple(outputs), returned)
             self.run = self._bound.evaluate
+            self._put_head = functools.partial(self._bound.put, 0)
         else:
             self._buffer, evaluate = bind_buffers(self.function, tuple(inputs), tuple(outputs))
             results = [outputs[i] for i in returned]
@@ -696,9 +699,17 @@ class AdmissibilityKernel:
         # One write: inside an episode every numpy call starts cold.
         ego = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
         if state is None or self.mission_summary is None:
-            self._head[:_HEAD] = (*ego, *command)
+            self._put_head((*ego, *command))
         else:
-            self._head[:] = (*ego, *command, inp.time, *state.locations, *state.registers)
+            values = (*ego, *command, inp.time, *state.locations, *state.registers)
+            if len(values) != len(self._head):
+                raise ValueError("the mission state's components are not this mission's")
+            self._put_head(values)
+
+    def _write_head(self, values: tuple[float, ...]) -> None:
+        """The first numbers of the head buffer (the thin call path's ``put`` when there
+        is one, without numpy's conversion of a sequence)."""
+        self._head[: len(values)] = values
 
     def _load_others(self, inp: MonitorInput) -> None:
         table = inp.others.table
