@@ -549,9 +549,11 @@ class AdmissibilityKernel:
     """Prediction and S_p of per-frame commands over H successors, on preallocated buffers.
 
     `load` copies an input and a held command into the buffers (`load_plan`: a
-    command per frame), `evaluate` runs the compiled Function; the results are
-    views of the output buffers (`frames`, `successors`, `steps`, `events`,
-    `summary`), overwritten by the next call.
+    command per frame), `run` runs the compiled Function and returns its summaries
+    (`evaluate`: the same, returning nothing); the results are views of the output
+    buffers (`frames`, `successors`, `steps`, `events`, `summary`), overwritten by
+    the next call. Compiled, the call is the library's own thin path
+    (`rtaa.model.direct`), not CasADi's call machinery.
     """
 
     def __init__(
