@@ -272,10 +272,12 @@ def compile_function(
 def compile_library(
     function: ca.Function, flags: tuple[str, ...] = COMPILER_FLAGS, entry: bool = True
 ) -> Library:
-    """As `compile_function`, and with `entry` (when the interpreter's C headers are
-    there) the same library built as the thin call path's extension too."""
+    """As `compile_function`, and with `entry` (on Linux, when the interpreter's C
+    headers are there) the same library built as the thin call path's extension too."""
     name = function.name()
-    include = python_include() if entry else None
+    # Linux alone: elsewhere a shared library may not leave the interpreter's symbols
+    # undefined without more linker flags.
+    include = python_include() if entry and sys.platform.startswith("linux") else None
     if include is not None:
         # The extension is built for this interpreter: its ABI is part of the key.
         flags = (*flags, f"-I{include}", f"-DRTAA_ABI={sysconfig.get_config_var('SOABI')}")
