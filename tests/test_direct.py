@@ -5,6 +5,7 @@ the same library computes; it refuses buffers that do not fit."""
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import casadi as ca
@@ -22,7 +23,10 @@ from rtaa.testing.monitor import commands, monitor_inputs
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 MISSION = load_mission(SPECS / "adjacent_early.mission")
 
-pytestmark = pytest.mark.skipif(python_include() is None, reason="no Python.h to build with")
+pytestmark = pytest.mark.skipif(
+    python_include() is None or not sys.platform.startswith("linux"),
+    reason="the thin call path is built on Linux with the interpreter's Python.h",
+)
 
 
 def _toy() -> ca.Function:
