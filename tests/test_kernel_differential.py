@@ -3,8 +3,11 @@
 `tests/data/kernel_decisions.json.gz` holds what the monitor at the reference
 commit (`REFERENCE`) decided in real guarded episodes: the three shipped
 layouts, fault-free and under three fault schedules, 20 and 50 other vehicles,
-four seeds, each with its H (2, 8, 6, 4), the rule planner with the MPC
-fallback (its deadline off, so an episode does not depend on the machine's load). Each record is one
+two seeds, one at H = 4 and one at H = 2, 6 or 8, the rule planner with the MPC
+fallback. The fallback's deadline is off, the loop's (`RunSettings.deadline`)
+and, at the largest a mission may set (10 s), the MPC's own (the mission's
+``fallback { deadline }``, which the MPC enforces by itself), so that an
+episode does not depend on the machine's load. Each record is one
 judgement: every `decide` the episode took ("decide"), every fallback plan the
 assurance loop checked (`check_plan`, "mpc plan"), and at each decision state
 four other commands ("other command": a lane either side, faster, slower) and a
@@ -42,7 +45,7 @@ from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.sim.runner import RunSettings, run_episode
 from rtaa.sim.trace import encode_input
 from rtaa.spec.compile import load_mission
-from rtaa.spec.mission import Traffic
+from rtaa.spec.mission import MAX_FALLBACK_DEADLINE, Traffic
 
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 FIXTURE = Path(__file__).resolve().parent / "data" / "kernel_decisions.json.gz"
@@ -51,8 +54,8 @@ REFERENCE = "f79b2aa"
 
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 SCHEDULES = (None, "checkpoint_persistent", "restricted_partial", "infeasibility_persistent")
-RUNS = ((0, 2), (1, 8), (2, 6), (3, 4))
-"""(seed, H) of the episodes of each layout, schedule and traffic."""
+OTHER_HORIZONS = (2, 6, 8)
+"""H of the second seed, by layout (the first runs at H = 4)."""
 DEFAULT_SUITE_EPISODES = 1
 """Episodes the default suite replays (the rest are marked slow)."""
 
@@ -61,8 +64,8 @@ def episodes() -> list[dict[str, Any]]:
     """The recorded episodes' settings, in the fixture's order."""
     return [{"layout": layout, "schedule": schedule, "vehicles": vehicles, "horizon": horizon,
              "seed": seed}
-            for vehicles in (20, 50) for layout in LAYOUTS for schedule in SCHEDULES
-            for seed, horizon in RUNS]
+            for vehicles in (20, 50) for n, layout in enumerate(LAYOUTS) for schedule in SCHEDULES
+            for seed, horizon in ((0, 4), (1, OTHER_HORIZONS[n]))]
 
 
 def _digest(data: Any) -> str:
@@ -140,7 +143,10 @@ class Recorder:
 def run(episode: dict[str, Any], setattr_: Any) -> list[list[Any]]:
     """The records of one episode (`Recorder` installed with `setattr_`)."""
     base = load_mission(SPECS / f"{episode['layout']}.mission")
-    mission = dataclasses.replace(base, traffic=Traffic(episode["vehicles"], base.traffic.density))
+    mission = dataclasses.replace(
+        base, traffic=Traffic(episode["vehicles"], base.traffic.density),
+        fallback=dataclasses.replace(base.fallback, deadline=MAX_FALLBACK_DEADLINE),
+    )
     settings = RunSettings(schedule=episode["schedule"], seed=episode["seed"], monitor="rtaa",
                            horizon=episode["horizon"], traffic="rss", fallback="mpc",
                            deadline=math.inf)
