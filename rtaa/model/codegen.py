@@ -38,7 +38,6 @@ import casadi as ca
 
 from rtaa.errors import CompilerFailed, CompilerUnavailable
 from rtaa.model.direct import entry_source, load_entry, python_include
-from rtaa.model.repeated_inputs import read_in_place
 
 __all__ = [
     "COMPILER_FLAGS",
@@ -129,16 +128,15 @@ def _with_code_prefetch(text: str, name: str) -> str:
 
 
 def _generate(function: ca.Function, directory: Path, entry: bool = False) -> Path:
-    """`function` as one C file in `directory`, with min and max inline, serial maps
-    reading their repeated inputs in place (`rtaa.model.repeated_inputs`) and its code
-    prefetched on entry; with `entry`, the thin call path's extension after it."""
+    """`function` as one C file in `directory`, with min and max inline and its
+    code prefetched on entry; with `entry`, the thin call path's extension after it."""
     generator = ca.CodeGenerator(f"{function.name()}.c")
     generator.add(function)
     source = Path(generator.generate(str(directory) + os.sep))
     text = source.read_text()
     for call, inline in _INLINE_MIN_MAX:
         text = text.replace(call, inline)
-    text = _with_code_prefetch(read_in_place(text), function.name())
+    text = _with_code_prefetch(text, function.name())
     if entry:
         text += entry_source(function.name())
     source.write_text(text)
