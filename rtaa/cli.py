@@ -380,6 +380,16 @@ def run(
         Path | None, typer.Option("--video", help="Record the episode as .gif (or .mp4).")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    deadline: Annotated[
+        float | None,
+        typer.Option(
+            "--deadline",
+            help="The fallback's wall-clock deadline, ms (default: the file's 'fallback' "
+            "block). 'inf' records solve times without enforcing one, so that the "
+            "episode does not depend on the machine's load.",
+            show_default=False,
+        ),
+    ] = None,
     planner: Annotated[
         str,
         typer.Option(
@@ -432,6 +442,7 @@ def run(
         schedule=None if faults == "none" else faults,
         seed=seed, steps=steps, monitor=monitor, horizon=horizon, traffic=traffic,
         fallback=fallback, planner=planner,
+        deadline=None if deadline is None else deadline / 1e3,
     )  # fmt: skip
     # --fallback replaces the file's choice, so the file's kind need not be registered.
     result = check_file(file, _fallback_kinds() if fallback is None else None)

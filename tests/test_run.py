@@ -52,7 +52,8 @@ def _subprocess_trace(path: Path, *monitor: str) -> bytes:
         [
             sys.executable, "-m", "rtaa.cli", "run", str(SPEC),
             "--faults", "infeasibility_persistent", "--seed", "1", "--steps", "10",
-            "--trace", str(path), "--quiet", *FALLBACK, *WORST_CASE, *monitor,
+            "--trace", str(path), "--quiet", "--deadline", "inf", *FALLBACK, *WORST_CASE,
+            *monitor,
         ],
         check=True, capture_output=True, timeout=120,
     )  # fmt: skip
@@ -71,6 +72,8 @@ def traces(tmp_path_factory) -> tuple[bytes, bytes]:
 
 
 def test_same_spec_schedule_and_seed_give_identical_traces_in_two_processes(traces):
+    # With --deadline inf the fallback's solve time is recorded, not enforced: a loaded
+    # machine cannot send one of the two runs to the emergency law.
     first, second = ([json.loads(line) for line in t.decode().splitlines()] for t in traces)
     rejections = [line for line in first if "fallback" in line]
     assert rejections, "the faulty crawl must be rejected, or this compares no fallback"
