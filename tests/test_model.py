@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import functools
 import math
 
@@ -28,7 +30,9 @@ from rtaa.model import (
 from rtaa.model.reference import reference_frame, reference_step, reference_successors
 from rtaa.spec.mission import VehicleParams
 
-MODEL = VehicleModel()
+FUEL = FuelModel.of(VehicleParams())
+"""The documented fuel model (its constants' one definition is `VehicleParams`)."""
+MODEL = VehicleModel(ModelConfig(fuel=FUEL))
 
 states = st.tuples(
     st.floats(0, 2000),  # x
@@ -146,17 +150,22 @@ def test_rejects_horizon_below_one():
 # --- fuel ---------------------------------------------------------------------
 
 
-def test_fuel_model_defaults_are_the_documented_vehicle_params():
-    params, fuel = VehicleParams(), FuelModel()
-    assert (fuel.idle, fuel.per_metre, fuel.drag, fuel.accel) == (
-        params.fuel_idle, params.fuel_per_metre, params.fuel_drag, params.fuel_accel,
-    )
+def test_fuel_model_of_vehicle_params_takes_its_constants():
+    params = VehicleParams(fuel_idle=1e-4, fuel_per_metre=2e-5, fuel_drag=3e-8, fuel_accel=4e-5)
+    fuel = FuelModel.of(params)
+    assert (fuel.idle, fuel.per_metre, fuel.drag, fuel.accel) == (1e-4, 2e-5, 3e-8, 4e-5)
+
+
+def test_model_without_fuel_model_holds_the_fuel_state():
+    state = np.array([0.0, 4.0, 0.0, 25.0, 0.7])
+    after = np.array(VehicleModel().step(state, [1, 25.0])).ravel()
+    assert after[4] == 0.7
 
 
 @settings(max_examples=60, deadline=None)
 @given(speed=st.floats(-5, 45), accel=st.floats(-8, 8))
 def test_fuel_rate_equals_vehicle_params_fuel_rate(speed, accel):
-    assert float(FuelModel().rate(speed, accel)) == pytest.approx(
+    assert float(FUEL.rate(speed, accel)) == pytest.approx(
         VehicleParams().fuel_rate(speed, accel), rel=1e-12, abs=1e-15
     )
 
@@ -227,7 +236,7 @@ def test_rejects_decision_period_that_is_not_a_whole_number_of_frames(period):
         (lambda: ModelConfig(lane_width=-1.0), "lane width"),
         (lambda: BicycleParams(min_speed=50.0), "speed limits are inverted"),
         (lambda: TrackingGains(tau_acc=0.0), "tau_acc"),
-        (lambda: FuelModel(drag=-1.0), "drag"),
+        (lambda: dataclasses.replace(FUEL, drag=-1.0), "drag"),
     ],
 )
 def test_rejects_invalid_configuration(build, message):

@@ -21,8 +21,11 @@ from highway_env.vehicle.kinematics import Vehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rtaa.model import Command, ModelConfig, VehicleModel, lane_index
+from rtaa.model import Command, FuelModel, ModelConfig, VehicleModel, lane_index
 from rtaa.spec.mission import VehicleParams
+
+FUEL = FuelModel.of(VehicleParams())
+"""The documented fuel model, as a mission's model has it."""
 
 TOLERANCE = 1e-9
 FRAME = 1 / 15
@@ -81,7 +84,7 @@ def test_prediction_matches_highway_v0_over_8_s_with_lane_and_speed_changes():
         env.step(1)  # IDLE: the targets we set are kept, controls computed every frame
         observed.append(_state(ego))
     env.close()
-    model = VehicleModel(ModelConfig.from_simulation(15, 1.0))
+    model = VehicleModel(ModelConfig.from_simulation(15, 1.0, fuel=FUEL))
     predicted = np.array(model.rollout(8)(start, _plan(commands))).T[:, :4]
     np.testing.assert_allclose(predicted, observed, rtol=0, atol=TOLERANCE)
     assert observed[-1][1] == pytest.approx(12.0, abs=0.1)  # it did reach lane 3
@@ -108,7 +111,7 @@ def test_prediction_matches_controlled_vehicle_on_narrow_lanes_through_every_cli
             max_speed = max(max_speed, ego.speed)
             max_steering = max(max_steering, abs(ego.action["steering"]))
         observed.append([*_state(ego), fuel])
-    model = VehicleModel(ModelConfig(lane_width=lane_width))
+    model = VehicleModel(ModelConfig(lane_width=lane_width, fuel=FUEL))
     predicted = np.array(model.rollout(8)(start, _plan(commands))).T
     np.testing.assert_allclose(predicted, observed, rtol=0, atol=TOLERANCE)
     assert max_speed > ControlledVehicle.MAX_SPEED
@@ -134,7 +137,7 @@ def test_prediction_matches_controlled_vehicle_from_random_states(lane, speed, h
             road.act()
             road.step(FRAME)
         observed.append(_state(ego))
-    predicted = np.array(VehicleModel().rollout(3)(start, _plan(commands))).T[:, :4]
+    predicted = np.array(VehicleModel(ModelConfig(fuel=FUEL)).rollout(3)(start, _plan(commands))).T[:, :4]
     np.testing.assert_allclose(predicted, observed, rtol=0, atol=TOLERANCE)
 
 
@@ -147,7 +150,7 @@ def test_prediction_matches_controlled_vehicle_from_random_states(lane, speed, h
 def test_bicycle_frame_matches_vehicle_step_under_given_controls(speed, heading, controls):
     road = _straight_road(4, 4.0)
     vehicle = Vehicle(road, np.array([30.0, 2.0]), heading, speed)
-    model = VehicleModel()
+    model = VehicleModel(ModelConfig(fuel=FUEL))
     state = np.array([30.0, 2.0, heading, speed, 0.0])
     for acceleration, steering in controls:
         vehicle.act({"acceleration": acceleration, "steering": steering})
@@ -161,7 +164,7 @@ def _lane_change(speed: float) -> tuple[int, int, int, int]:
     road = _straight_road(4, 4.0)
     ego = _ego(road, lane=1, x=0.0, speed=speed)
     _command(ego, Command(2, speed))
-    model = VehicleModel()
+    model = VehicleModel(ModelConfig(fuel=FUEL))
     state, command = np.array([*_state(ego), 0.0]), np.array([2, speed])
     env_index = env_done = model_index = model_done = 0
     for frame in range(1, 120):

@@ -8,13 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LANE_STEP", "Command", "CommandPlan", "executable_lane"]
+from rtaa.model.lanes import LANE_STEP, executable_lane
 
-LANE_STEP = 1
-"""Lanes the world moves per decision period at most (as highway-env's
-`MDPVehicle` does): a command naming a lane further away is executed one lane
-at a time. It keeps lateral speed within what the feasibility bound assumes
-(docs/physics.md)."""
+__all__ = ["LANE_STEP", "Command", "CommandPlan", "executable_lane"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,15 +29,6 @@ class Command:
     def is_finite(self) -> bool:
         """True when the target speed is a finite number (fail-safe checks use it)."""
         return math.isfinite(self.target_speed)
-
-
-def executable_lane(target: int, current: int, lanes: int) -> int:
-    """The lane the world drives toward this period for a command naming `target`.
-
-    At most `LANE_STEP` lanes from `current`, and within 0 .. lanes − 1.
-    """
-    low, high = max(current - LANE_STEP, 0), min(current + LANE_STEP, lanes - 1)
-    return min(max(target, low), high)
 
 
 @dataclass(frozen=True, slots=True)

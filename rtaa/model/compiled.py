@@ -38,7 +38,7 @@ def model_config(mission: Any) -> ModelConfig:
         lane_width=mission.road.lane_width,
         lanes=mission.road.lanes,
         bicycle=BicycleParams(length=car.length),
-        fuel=FuelModel(car.fuel_idle, car.fuel_per_metre, car.fuel_drag, car.fuel_accel),
+        fuel=FuelModel.of(car),
     )
 
 

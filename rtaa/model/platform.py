@@ -15,19 +15,18 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from rtaa.model.lanes import NUMPY, lane_of
+
 __all__ = ["gap", "lane_index", "road_margin", "ttc"]
 
 Array = npt.NDArray[np.float64]
 
 
 def lane_index(y: npt.ArrayLike, lane_width: float, lanes: int) -> npt.NDArray[np.int64]:
-    """The lane whose centre is nearest to `y` (highway-env's `get_closest_lane_index`).
-
-    On a straight road every lane has the same heading, so highway-env's
-    heading term cancels; a tie (exactly on a lane line) goes to the lower index.
-    """
-    nearest = np.ceil(np.asarray(y, dtype=float) / lane_width - 0.5)
-    return np.clip(nearest, 0, lanes - 1).astype(np.int64)
+    """The lane whose centre is nearest to `y`, a tie to the lower index, as integers
+    (`rtaa.model.lanes.lane_of` on arrays: highway-env's `get_closest_lane_index`)."""
+    nearest = lane_of(np.asarray(y, dtype=float), lane_width, lanes, NUMPY)
+    return np.asarray(nearest).astype(np.int64)
 
 
 def _others(values: npt.ArrayLike) -> Array:

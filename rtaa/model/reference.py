@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.model.command import LANE_STEP
+from rtaa.model.lanes import NUMPY, executable_lane, lane_of
 from rtaa.model.vehicle import ModelConfig
 
 __all__ = ["reference_frame", "reference_step", "reference_successors"]
@@ -54,13 +54,7 @@ def reference_frame(
     )
     # Vehicle.step: explicit Euler with the start-of-frame speed and heading.
     beta = np.arctan(1 / 2 * np.tan(steering))
-    v = np.maximum(speed, 0.0)
-    rate = (
-        config.fuel.idle
-        + config.fuel.per_metre * v
-        + config.fuel.drag * v**3
-        + config.fuel.accel * v * np.maximum(acceleration, 0.0)
-    )
+    rate = 0.0 if config.fuel is None else config.fuel.rate(speed, acceleration, np.maximum)
     after = np.stack(
         [
             x + speed * np.cos(heading + beta) * dt,
@@ -79,10 +73,8 @@ def reference_step(state: npt.ArrayLike, command: npt.ArrayLike, config: ModelCo
     after = np.atleast_2d(np.asarray(state, dtype=float))
     held = np.array(np.atleast_2d(np.asarray(command, dtype=float)))
     if config.lanes is not None:
-        current = np.clip(np.floor(after[:, 1] / config.lane_width + 0.5), 0, config.lanes - 1)
-        low = np.maximum(current - LANE_STEP, 0)
-        high = np.minimum(current + LANE_STEP, config.lanes - 1)
-        held[:, 0] = np.clip(held[:, 0], low, high)
+        current = lane_of(after[:, 1], config.lane_width, config.lanes, NUMPY)
+        held[:, 0] = executable_lane(held[:, 0], current, config.lanes, NUMPY)
     for _ in range(config.frames_per_step):
         after, _controls = reference_frame(after, held, config)
     return after

@@ -31,8 +31,8 @@ from rtaa.model.bicycle import (
     limit_acceleration,
 )
 from rtaa.model.codegen import compile_function
-from rtaa.model.command import LANE_STEP
 from rtaa.model.fuel import FuelModel
+from rtaa.model.lanes import CASADI, executable_lane, lane_of
 from rtaa.model.tracking import TrackingGains, tracking_controls
 
 __all__ = ["COMMAND_SIZE", "ModelConfig", "VehicleModel", "frames_per_period"]
@@ -71,8 +71,9 @@ class ModelConfig:
     """Vehicle length and speed limits."""
     gains: TrackingGains = field(default_factory=TrackingGains)
     """Time constants of the tracking law."""
-    fuel: FuelModel = field(default_factory=FuelModel)
-    """Fuel model constants."""
+    fuel: FuelModel | None = None
+    """Fuel model constants (a mission's, `FuelModel.of(mission.vehicle)`); None: no
+    fuel model, the fuel state is held."""
     lanes: int | None = None
     """Lanes of the road. When set, each decision period first limits the command's
     lane as the world does (`rtaa.model.command.executable_lane`: at most one lane
@@ -157,7 +158,9 @@ class VehicleModel:
         The fuel rate sees the acceleration actually applied, after limiting.
         """
         cfg = self.config
-        fuel = state[FUEL] + cfg.fuel.rate(state[SPEED], acceleration) * cfg.frame_dt
+        fuel = state[FUEL]
+        if cfg.fuel is not None:
+            fuel = fuel + cfg.fuel.rate(state[SPEED], acceleration) * cfg.frame_dt
         return ca.vertcat(pose, fuel)
 
     def _build_step(self) -> ca.Function:
@@ -176,11 +179,8 @@ class VehicleModel:
         cfg = self.config
         if cfg.lanes is None:
             return lane
-        # highway-env's lane index on a straight road: the nearest lane centre.
-        current = ca.fmin(ca.fmax(ca.floor(state[Y] / cfg.lane_width + 0.5), 0), cfg.lanes - 1)
-        low = ca.fmax(current - LANE_STEP, 0)
-        high = ca.fmin(current + LANE_STEP, cfg.lanes - 1)
-        return ca.fmin(ca.fmax(lane, low), high)
+        current = lane_of(state[Y], cfg.lane_width, cfg.lanes, CASADI)
+        return executable_lane(lane, current, cfg.lanes, CASADI)
 
     def rollout(self, horizon: int) -> ca.Function:
         """rollout_H:(state[5], commands[2×H]) → (successors[5×H]): command k held in period k.

@@ -51,7 +51,7 @@ import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from rtaa.model.command import LANE_STEP
+from rtaa.model import lanes as lanes_rule
 from rtaa.model.compiled import compiled, model_config, shared_model
 from rtaa.model.predictor import bind_buffers
 from rtaa.model.reachable import TrafficBounds
@@ -104,21 +104,19 @@ _Symbolic = TypeVar("_Symbolic", ca.SX, ca.MX)
 
 
 def lane_of(y: _Symbolic, lane_width: _Symbolic | float, lanes: _Symbolic | float) -> _Symbolic:
-    """`rtaa.model.platform.lane_index` on CasADi expressions: the lane whose centre
-    is nearest to y, a tie to the lower index, clipped to the road."""
-    return ca.fmin(ca.fmax(ca.ceil(y / lane_width - 0.5), 0), lanes - 1)
+    """`rtaa.model.lanes.lane_of` on CasADi expressions: the lane whose centre is
+    nearest to y, a tie to the lower index, clipped to the road."""
+    return lanes_rule.lane_of(y, lane_width, lanes, lanes_rule.CASADI)
 
 
 def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
     """The lane a period drives toward, as `VehicleModel.step` and the world take it
-    (`rtaa.model.command.executable_lane`, the current lane from y as the model
+    (`rtaa.model.lanes.executable_lane`, the current lane from y as the model
     computes it); the command's own lane when the model knows no road."""
     if config.lanes is None:
         return lane
-    current = ca.fmin(ca.fmax(ca.floor(y / config.lane_width + 0.5), 0), config.lanes - 1)
-    low = ca.fmax(current - LANE_STEP, 0)
-    high = ca.fmin(current + LANE_STEP, config.lanes - 1)
-    return ca.fmin(ca.fmax(lane, low), high)
+    current = lane_of(y, config.lane_width, config.lanes)
+    return lanes_rule.executable_lane(lane, current, config.lanes, lanes_rule.CASADI)
 
 
 # Columns of the per-vehicle table `_traffic` makes once per evaluation.

@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from rtaa.model.command import Command, CommandPlan, executable_lane
 from rtaa.model.compiled import model_config
+from rtaa.model.lanes import lane_of
 from rtaa.model.platform import lane_index
 from rtaa.model.reachable import TrafficBounds, traffic_bounds, ttc_sets
 from rtaa.model.reference import reference_frame
@@ -75,7 +76,7 @@ class NumpyReferenceMonitor:
         rows = held.per_frame(self.horizon * f)
         out, lanes = [], []
         for k in range(self.horizon):
-            current = int(np.clip(np.floor(state[0, 1] / road.lane_width + 0.5), 0, road.lanes - 1))
+            current = int(lane_of(float(state[0, 1]), road.lane_width, road.lanes))
             for j in range(f):
                 target, speed = rows[k * f + j]
                 lane = executable_lane(int(target), current, road.lanes)
