@@ -46,7 +46,7 @@ def requires(*branches: str) -> Callable[[_F], _F]:
             finally:
                 _SEEN.reset(token)
             missing = [b for b in branches if not seen[b]]
-            assert not missing, f"{test.__name__}: no example exercised {missing} (ran: {dict(seen)})"
+            assert not missing, f"{test.__name__}: no example ran {missing} (ran: {dict(seen)})"
             return result
 
         return run  # type: ignore[return-value]

@@ -89,7 +89,8 @@ def test_every_backend_computes_the_one_executable_lane_rule(target, current, la
     t, c = ca.SX.sym("t"), ca.SX.sym("c")
     sx = ca.Function("executable", [t, c], [executable_lane(t, c, lanes, CASADI)])
     assert float(sx(target, current)) == expected
-    assert float(executable_lane(np.array([target]), np.array([current]), lanes, NUMPY)[0]) == expected
+    arrays = executable_lane(np.array([target]), np.array([current]), lanes, NUMPY)
+    assert float(arrays[0]) == expected
     assert abs(expected - current) <= 1 and 0 <= expected <= lanes - 1
 
 

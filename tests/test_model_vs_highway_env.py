@@ -137,7 +137,8 @@ def test_prediction_matches_controlled_vehicle_from_random_states(lane, speed, h
             road.act()
             road.step(FRAME)
         observed.append(_state(ego))
-    predicted = np.array(VehicleModel(ModelConfig(fuel=FUEL)).rollout(3)(start, _plan(commands))).T[:, :4]
+    model = VehicleModel(ModelConfig(fuel=FUEL))
+    predicted = np.array(model.rollout(3)(start, _plan(commands))).T[:, :4]
     np.testing.assert_allclose(predicted, observed, rtol=0, atol=TOLERANCE)
 
 

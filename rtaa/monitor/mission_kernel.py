@@ -44,7 +44,7 @@ from rtaa.model.compiled import compiled
 from rtaa.monitor.kernel import lane_of
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.feasibility import FeasibilityBound, Plan
-from rtaa.spec.formula import AtRegion, Cmp, Conj, Const, Disj, Neg, Overlaps, StateFormula
+from rtaa.spec.formula import Logic, StateFormula, evaluate
 from rtaa.spec.mission import Mission
 from rtaa.spec.predicates import GOAL_REACHED, VISITED, PredicateAutomaton, Update
 
@@ -89,29 +89,20 @@ def _any(terms: list[Any]) -> Any:
     return out
 
 
-def _within(value: Any, low: float, high: float) -> Any:
-    return ca.logic_and(value >= low, value <= high)
+CASADI_LOGIC: Logic[Any] = Logic(
+    const=lambda value: ca.SX(1 if value else 0),
+    compare=lambda value, op, bound: _COMPARE[op](value, float(bound)),
+    all=lambda terms: _all(list(terms)),
+    any=lambda terms: _any(list(terms)),
+    not_=ca.logic_not,
+    shift=lambda value, offset: value + offset,
+)
+"""Truth on SX expressions (1 true, 0 false), for `rtaa.spec.formula.evaluate`."""
 
 
 def _formula(f: StateFormula, s: _Sample) -> Any:
-    """`f.holds(s)` as an SX expression (1 true, 0 false), as `automaton._source` reads it."""
-    if isinstance(f, Const):
-        return ca.SX(1 if f.value else 0)
-    if isinstance(f, Cmp):
-        return _COMPARE[f.op](s[f.var], float(f.value))
-    if isinstance(f, AtRegion):
-        lane = _within(s["lane"], int(f.lane_low), int(f.lane_high))
-        return ca.logic_and(lane, _within(s["position"], f.start, f.end))
-    if isinstance(f, Overlaps):
-        band = ca.logic_and(s["y"] - f.half_width < f.y_high, s["y"] + f.half_width > f.y_low)
-        return ca.logic_and(_within(s["position"], f.start, f.end), band)
-    if isinstance(f, Neg):
-        return ca.logic_not(_formula(f.operand, s))
-    if isinstance(f, Conj):
-        return _all([_formula(g, s) for g in f.operands])
-    if isinstance(f, Disj):
-        return _any([_formula(g, s) for g in f.operands])
-    raise TypeError(f"unknown state formula {f!r}")
+    """`f.holds(s)` as an SX expression: the one definition, `evaluate`, over SX."""
+    return evaluate(f, CASADI_LOGIC, s.__getitem__)
 
 
 def _component_step(a: PredicateAutomaton, location: Any, register: Any, s: _Sample) -> Any:

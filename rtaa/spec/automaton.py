@@ -4,8 +4,9 @@
 `Sample` at a time; samples must come in non-decreasing mission time. The
 runtime monitor calls `step` on predicted successors, so every location's edges
 are compiled once, at construction, into one small Python function (see
-`_compile_location`): a step evaluates no formula tree, skips components in
-sinks, and allocates nothing unless a component moves.
+`_compile_location`; each guard is `rtaa.spec.formula.evaluate` written as
+source): a step evaluates no formula tree, skips components in sinks, and
+allocates nothing unless a component moves.
 """
 
 from __future__ import annotations
@@ -15,18 +16,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import cast
 
-from rtaa.spec.formula import (
-    VARIABLES,
-    AtRegion,
-    Cmp,
-    Conj,
-    Const,
-    Disj,
-    Neg,
-    Overlaps,
-    Sample,
-    StateFormula,
-)
+from rtaa.spec.formula import SOURCE, Sample, StateFormula, evaluate
 from rtaa.spec.mission import Mission
 from rtaa.spec.predicates import (
     GOAL_REACHED,
@@ -59,7 +49,7 @@ __all__ = [
 # or None when the component stays where it is.
 _Fire = Callable[[Sample, float], "tuple[int, float] | None"]
 
-_COMPARISONS = frozenset(("<", "<=", ">", ">=", "==", "!="))
+_FIELDS = frozenset(Sample.__slots__)
 
 
 def _number(x: float) -> str:
@@ -67,35 +57,16 @@ def _number(x: float) -> str:
     return repr(float(x))
 
 
-def _source(f: StateFormula) -> str:
-    """The formula as one Python expression over ``s``, equal to ``f.holds(s)``.
+def _field(name: str) -> str:
+    if name not in _FIELDS:
+        raise ValueError(f"cannot compile a read of {name!r}")
+    return f"s.{name}"
 
-    Only validated names, operators, ints and floats reach the source text.
-    """
-    if isinstance(f, Const):
-        return "True" if f.value else "False"
-    if isinstance(f, Cmp):
-        if f.var not in VARIABLES or f.op not in _COMPARISONS:
-            raise ValueError(f"cannot compile {f!r}")
-        return f"(s.{f.var} {f.op} {_number(f.value)})"
-    if isinstance(f, AtRegion):
-        return (
-            f"({int(f.lane_low)} <= s.lane <= {int(f.lane_high)}"
-            f" and {_number(f.start)} <= s.position <= {_number(f.end)})"
-        )
-    if isinstance(f, Overlaps):
-        hw = _number(f.half_width)
-        return (
-            f"({_number(f.start)} <= s.position <= {_number(f.end)}"
-            f" and s.y - {hw} < {_number(f.y_high)} and s.y + {hw} > {_number(f.y_low)})"
-        )
-    if isinstance(f, Neg):
-        return f"(not {_source(f.operand)})"
-    if isinstance(f, Conj):
-        return "(" + " and ".join(_source(g) for g in f.operands) + ")" if f.operands else "True"
-    if isinstance(f, Disj):
-        return "(" + " or ".join(_source(g) for g in f.operands) + ")" if f.operands else "False"
-    raise TypeError(f"unknown state formula {f!r}")
+
+def _source(f: StateFormula) -> str:
+    """The formula as one Python expression over ``s``, equal to ``f.holds(s)``: the
+    one definition (`rtaa.spec.formula.evaluate`) written as source."""
+    return evaluate(f, SOURCE, _field)
 
 
 _REGISTER_AFTER = {Update.KEEP: "r", Update.SET: "s.time", Update.CLEAR: "0.0"}

@@ -5,17 +5,27 @@ small immutable objects with ``holds(sample) -> bool``; region atoms carry
 their geometry, so a formula needs nothing else to be evaluated. These are the
 guards of the predicate automata (`rtaa.spec.automaton`) and the vocabulary of
 the reference evaluator (`rtaa.spec.reference`).
+
+What each formula means is written once, in `evaluate`, over a `Logic`: the
+comparisons and connectives of one kind of value. `BOOLEAN` evaluates on a
+`Sample` (`holds`); `SOURCE` writes the same formula as Python source (the
+automaton's compiled guards); the compiled monitor's `CASADI_LOGIC`
+(`rtaa.monitor.mission_kernel`) builds it on CasADi expressions. Only the
+linter's three-valued evaluation over intervals (`rtaa.spec.lint`) is a twin,
+held to `holds` by a property test.
 """
 
 from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import Any, Generic, TypeAlias, TypeVar
 
 __all__ = [
+    "BOOLEAN",
+    "SOURCE",
     "VARIABLES",
     "AlwaysP",
     "AtRegion",
@@ -25,12 +35,14 @@ __all__ = [
     "Const",
     "Disj",
     "EventuallyP",
+    "Logic",
     "Neg",
     "Overlaps",
     "PatternSpec",
     "Sample",
     "StateFormula",
     "WheneverP",
+    "evaluate",
 ]
 
 
@@ -84,7 +96,7 @@ class Const:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return self.value
+        return _holds(self, s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,7 +115,7 @@ class Cmp:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return _OPS[self.op](getattr(s, self.var), self.value)
+        return _holds(self, s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,7 +130,7 @@ class AtRegion:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return self.lane_low <= s.lane <= self.lane_high and self.start <= s.position <= self.end
+        return _holds(self, s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,11 +147,7 @@ class Overlaps:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return (
-            self.start <= s.position <= self.end
-            and s.y - self.half_width < self.y_high
-            and s.y + self.half_width > self.y_low
-        )
+        return _holds(self, s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,7 +158,7 @@ class Neg:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return not self.operand.holds(s)
+        return _holds(self, s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,7 +169,7 @@ class Conj:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return all(f.holds(s) for f in self.operands)
+        return _holds(self, s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,10 +180,114 @@ class Disj:
 
     def holds(self, s: Sample) -> bool:
         """The formula's value at `s`."""
-        return any(f.holds(s) for f in self.operands)
+        return _holds(self, s)
 
 
 StateFormula: TypeAlias = Const | Cmp | AtRegion | Overlaps | Neg | Conj | Disj
+
+
+# --- what a formula means, once, over a logic ---------------------------------
+
+V = TypeVar("V")
+
+
+@dataclass(frozen=True)
+class Logic(Generic[V]):
+    """The comparisons and connectives of one kind of truth value `V`.
+
+    A state variable's value is whatever ``read(name)`` gives `evaluate` (a float,
+    a source text, a CasADi expression); `shift` adds a constant to one.
+    """
+
+    const: Callable[[bool], V]
+    """A constant truth value."""
+    compare: Callable[[Any, str, float], V]
+    """``value OP constant`` for OP in ``< <= > >= == !=``."""
+    all: Callable[[Iterable[V]], V]
+    """Conjunction (true for no operands); may stop at the first false operand."""
+    any: Callable[[Iterable[V]], V]
+    """Disjunction (false for no operands); may stop at the first true operand."""
+    not_: Callable[[V], V]
+    """Negation."""
+    shift: Callable[[Any, float], Any]
+    """``value + constant`` (``y − w/2`` is ``y + (−w/2)``, the same float)."""
+
+
+def evaluate(f: StateFormula, logic: Logic[V], read: Callable[[str], Any]) -> V:
+    """The value of `f` in `logic`, the state variables read by `read`.
+
+    The one definition of every formula's meaning:
+    ``at N`` is lane_low ≤ lane ≤ lane_high ∧ start ≤ position ≤ end;
+    ``in N`` is start ≤ position ≤ end ∧ y − half_width < y_high ∧
+    y + half_width > y_low (the footprint's open overlap with the band).
+    """
+    if isinstance(f, Const):
+        return logic.const(f.value)
+    if isinstance(f, Cmp):
+        return logic.compare(read(f.var), f.op, f.value)
+    if isinstance(f, AtRegion):
+        lane, position = read("lane"), read("position")
+        return logic.all(
+            logic.compare(value, op, bound)
+            for value, op, bound in ((lane, ">=", f.lane_low), (lane, "<=", f.lane_high),
+                                     (position, ">=", f.start), (position, "<=", f.end))
+        )
+    if isinstance(f, Overlaps):
+        position, y = read("position"), read("y")
+        return logic.all(
+            logic.compare(value, op, bound)
+            for value, op, bound in (
+                (position, ">=", f.start), (position, "<=", f.end),
+                (logic.shift(y, -f.half_width), "<", f.y_high),
+                (logic.shift(y, f.half_width), ">", f.y_low),
+            )
+        )
+    if isinstance(f, Neg):
+        return logic.not_(evaluate(f.operand, logic, read))
+    if isinstance(f, Conj):
+        return logic.all(evaluate(g, logic, read) for g in f.operands)
+    if isinstance(f, Disj):
+        return logic.any(evaluate(g, logic, read) for g in f.operands)
+    raise TypeError(f"unknown state formula {f!r}")
+
+
+BOOLEAN: Logic[bool] = Logic(
+    const=bool,
+    compare=lambda value, op, bound: _OPS[op](value, bound),
+    all=all,
+    any=any,
+    not_=operator.not_,
+    shift=operator.add,
+)
+"""Truth on numbers: `holds`."""
+
+
+def _holds(f: StateFormula, s: Sample) -> bool:
+    return evaluate(f, BOOLEAN, lambda name: getattr(s, name))
+
+
+def _number(x: float) -> str:
+    # repr of a float reads back exactly; inf and nan are names of the compiled namespace.
+    return repr(float(x))
+
+
+def _source_compare(value: str, op: str, bound: float) -> str:
+    if op not in _OPS:
+        raise ValueError(f"cannot compile the comparison {op!r}")
+    return f"({value} {op} {_number(bound)})"
+
+
+SOURCE: Logic[str] = Logic(
+    const=lambda value: "True" if value else "False",
+    compare=_source_compare,
+    all=lambda terms: "(" + " and ".join(terms) + ")" if (terms := list(terms)) else "True",
+    any=lambda terms: "(" + " or ".join(terms) + ")" if (terms := list(terms)) else "False",
+    not_=lambda term: f"(not {term})",
+    shift=lambda value, offset: f"({value} + {_number(offset)})",
+)
+"""A formula as one Python expression; `evaluate` reads a variable as its source text
+(``s.lane``): `rtaa.spec.automaton` compiles its guards so. Only validated operators
+and floats reach the text."""
 
 
 # --- temporal patterns (compiled rules) --------------------------------------
