@@ -22,6 +22,12 @@ decides again, receding-horizon fashion).
 Observation: see `rtaa.sim.observation`. Reward: progress towards the goal
 (fraction of the start-to-goal distance gained) + 1 on success − 1 on failure.
 ``info``: the `MissionStatus` fields plus the command held, speed and crash flag.
+
+One snapshot per decision: `decision_state` is the world at the current decision
+instant, built once (the observation builds it after each step and reset) and
+handed to every wrapper that reads the world at that instant — the planner, the
+fault injector, the monitor shield, the viewer. Wrappers find the env with
+`mission_env`, typed.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
@@ -47,7 +54,7 @@ from rtaa.spec.automaton import MissionAutomaton
 from rtaa.spec.formula import Sample
 from rtaa.spec.mission import Mission
 
-__all__ = ["MissionEnv"]
+__all__ = ["MissionEnv", "mission_env"]
 
 DEFAULT_NEIGHBOURS = 8
 """Other vehicles in the observation (the nearest ones)."""
@@ -110,7 +117,7 @@ class MissionObservation(ObservationType):
 
     def observe(self) -> np.ndarray:
         """The current observation."""
-        return self.layout.encode(self.env.world_state())
+        return self.layout.encode(self.env.decision_state())
 
 
 class MissionEnv(AbstractEnv):
@@ -125,6 +132,7 @@ class MissionEnv(AbstractEnv):
     # each instance gets its own copy.
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 2}  # noqa: RUF012
     viewer: MissionViewer | None
+    action_type: CommandAction
 
     def __init__(
         self,
@@ -154,6 +162,7 @@ class MissionEnv(AbstractEnv):
         """When a list, every frame of each decision period appends its `world_state`
         here (cleared at each period's start; the oracle reads S_p at every frame)."""
         self._last_progress = 0.0
+        self._decision_state: WorldState | None = None
         base = _world.highway_config(mission)
         base.update(config or {})
         super().__init__(config=base, render_mode=render_mode)
@@ -207,6 +216,7 @@ class MissionEnv(AbstractEnv):
     # --- the scene -----------------------------------------------------------
 
     def _reset(self) -> None:
+        self._decision_state = None
         self.road = _world.build_road(self.config, self.np_random)
         self.vehicle = _world.place_ego(self.road, self.config)
         _world.spawn_traffic(self.road, self.config)
@@ -222,13 +232,15 @@ class MissionEnv(AbstractEnv):
         mission every frame."""
         if self._tracker.cause is not None:
             return  # the episode is over; nothing moves any more
-        plan = action if isinstance(action, CommandPlan) else None
-        action_type: CommandAction = self.action_type
-        if plan is not None:
+        self._decision_state = None  # the world moves (the targets first)
+        action_type = self.action_type
+        plan: CommandPlan | None = None
+        if isinstance(action, CommandPlan):
+            plan = action
             for command in plan.commands:  # a non-finite command raises before anything moves
                 action_type.to_command(command)
         elif action is not None:
-            action_type.act(action)  # type: ignore[arg-type]
+            action_type.act(action)
         dt = 1.0 / self.config["simulation_frequency"]
         ego = self.vehicle
         period_lane = int(ego.lane_index[2])
@@ -302,8 +314,18 @@ class MissionEnv(AbstractEnv):
 
     # --- for monitors, oracles and viewers -----------------------------------
 
+    def decision_state(self) -> WorldState:
+        """The world at the current decision instant: `world_state`, built once per
+        instant (a step or a reset makes the next one) and shared by every reader of
+        the instant (observation, planner, fault injector, monitor shield, viewer)."""
+        if self._decision_state is None:
+            self._decision_state = self.world_state()
+        return self._decision_state
+
     def world_state(self) -> WorldState:
-        """The current world as plain numbers and arrays (see `rtaa.sim.state`)."""
+        """The current world as plain numbers and arrays (see `rtaa.sim.state`), built
+        now: for a world changed by hand (a test placing a vehicle) or between two
+        decisions (`frame_states`); a decision's readers take `decision_state`."""
         ego = self.vehicle
         rows = [
             (
@@ -353,3 +375,14 @@ class MissionEnv(AbstractEnv):
             self.viewer = MissionViewer(self)
         self.viewer.display()
         return self.viewer.get_image()
+
+
+def mission_env(env: gymnasium.Env[Any, Any]) -> MissionEnv:
+    """The `MissionEnv` under `env`'s wrappers (a wrapper's world, typed).
+
+    Raises TypeError when `env` does not wrap a `MissionEnv`.
+    """
+    world = env.unwrapped
+    if not isinstance(world, MissionEnv):
+        raise TypeError(f"expected an env wrapping a MissionEnv, found {type(world).__name__}")
+    return world

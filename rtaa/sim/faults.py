@@ -13,14 +13,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import gymnasium
 import numpy as np
 
 from rtaa.model.command import Command
-from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import current_sample
+from rtaa.sim.env import mission_env
 from rtaa.sim.fault_models import (
     FAULT_MODELS,
     BoundaryGrazing,
@@ -33,7 +33,7 @@ from rtaa.sim.fault_models import (
     Traversal,
 )
 from rtaa.spec.formula import Sample
-from rtaa.spec.mission import FaultSchedule, FaultSpec, Mission
+from rtaa.spec.mission import FaultSchedule, FaultSpec
 
 __all__ = [
     "FAULT_MODELS",
@@ -137,7 +137,9 @@ class FaultInjector(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
             self, schedule=schedule, activation_delay=activation_delay
         )
         gymnasium.ActionWrapper.__init__(self, env)
-        mission: Mission = self.env.unwrapped.mission  # type: ignore[attr-defined]
+        self.world = mission_env(env)
+        """The world whose commands are corrupted."""
+        mission = self.world.mission
         if isinstance(schedule, str):
             schedule = mission.schedule(schedule)
         self.mission = mission
@@ -168,10 +170,10 @@ class FaultInjector(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
         return float(self._rng.uniform(low, high))
 
     def action(self, action: Any) -> Command:
-        """The faulty command for the planner's `action` at the current world state."""
-        base = self.env.unwrapped
-        nominal: Command = base.action_type.to_command(action)  # type: ignore[attr-defined]
-        state = cast(MonitorInput, base.world_state())  # type: ignore[attr-defined]
+        """The faulty command for the planner's `action` at the decision instant
+        (the world's `decision_state`)."""
+        nominal = self.world.action_type.to_command(action)
+        state = self.world.decision_state()
         sample = current_sample(self.mission, state)
         active = [clock.fault for clock in self.clocks if clock.update(sample)]
         faulty = nominal

@@ -213,7 +213,7 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
         raise ValueError(f"horizon must be ≥ 1, found {h}")
     world = env.clone()
     world.frame_states = []
-    path = [cast(MonitorInput, world.world_state())]  # the fields of MonitorInput
+    path = [world.world_state()]  # built now: `env` may have been changed by hand
     first: Finding | None = None
     checked = 0
     for k in range(1, h + 1):
@@ -222,8 +222,8 @@ def label_command(env: MissionEnv, command: Command, horizon: int | None = None)
         # S_p at the frames between two successors, then S_p ∩ S_m at the successor.
         findings = []
         for frame in world.frame_states[:-1]:
-            findings += _platform_findings(world, [*path, cast(MonitorInput, frame)], k, False)
-        path.append(cast(MonitorInput, world.world_state()))
+            findings += _platform_findings(world, [*path, frame], k, False)
+        path.append(world.decision_state())
         findings += _successor_findings(world, path, k, info, terminated)
         if first is None and findings:
             first = findings[0]
@@ -253,7 +253,7 @@ def mission_label(
     world = env.clone()
     for k in range(1, h + 1):
         _, _, terminated, truncated, info = world.step(command)
-        state = cast(MonitorInput, world.world_state())
+        state = world.decision_state()
         found = _mission_findings(world, [state], k)
         if found:
             return found[0].violation

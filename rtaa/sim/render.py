@@ -17,6 +17,7 @@ from highway_env.road.graphics import RoadGraphics, WorldSurface
 
 if TYPE_CHECKING:
     from rtaa.sim.env import MissionEnv
+    from rtaa.sim.state import WorldState
 
 __all__ = ["MissionViewer"]
 
@@ -57,11 +58,13 @@ class MissionViewer(EnvViewer):
         return self.sim_surface.pos2pix(x, y)
 
     def display(self) -> None:
-        """Draw road, mission layer, traffic and the head-up text."""
+        """Draw road, mission layer, traffic and the head-up text, from the env's one
+        snapshot of the instant (`MissionEnv.decision_state`)."""
+        state = self.env.decision_state()
         surface = self.sim_surface
         surface.move_display_window_to(self.window_position())
         RoadGraphics.display(self.env.road, surface)
-        self._draw_mission(surface)
+        self._draw_mission(surface, state)
         RoadGraphics.display_traffic(
             self.env.road,
             surface,
@@ -69,7 +72,7 @@ class MissionViewer(EnvViewer):
             offscreen=self.offscreen,
         )
         self._draw_command(surface)
-        self._draw_hud(surface)
+        self._draw_hud(surface, state)
         if not self.offscreen:
             self.screen.blit(surface, (0, 0))
             pygame.display.flip()
@@ -93,9 +96,9 @@ class MissionViewer(EnvViewer):
                color: tuple[int, int, int]) -> None:
         surface.blit(self._font.render(text, True, color), at)
 
-    def _draw_mission(self, surface: WorldSurface) -> None:
+    def _draw_mission(self, surface: WorldSurface, state: WorldState) -> None:
         mission = self.env.mission
-        visited = self.env.world_state().visited
+        visited = state.visited
         for region in mission.restricted:
             rect = self._band(surface, region.start, region.end, *region.lanes)
             self._fill(surface, rect, RESTRICTED_COLOR)
@@ -134,11 +137,9 @@ class MissionViewer(EnvViewer):
         back_right = surface.pos2pix(x, y + 1.2)
         pygame.draw.polygon(surface, COMMAND_COLOR, [tip, back_left, back_right])
 
-    def _draw_hud(self, surface: WorldSurface) -> None:
-        ego = self.env.vehicle
-        state = self.env.world_state()
+    def _draw_hud(self, surface: WorldSurface, state: WorldState) -> None:
         text = (
-            f"cmd lane {int(ego.target_lane_index[2])} @ {ego.target_speed:.1f} m/s   "
+            f"cmd lane {state.target_lane} @ {state.target_speed:.1f} m/s   "
             f"t {state.time:.1f} s   fuel {state.fuel:.3f} L   "
             f"visited {','.join(sorted(state.visited)) or '-'}"
         )

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -23,10 +23,9 @@ from rtaa.assurance import AssuranceLoop, AssuredStep
 from rtaa.fallback import FALLBACKS, Fallback, make_fallback
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import ReachableSets
-from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
 from rtaa.monitor.base import Monitor, monitor_for, registered
-from rtaa.sim.env import MissionEnv
+from rtaa.sim.env import MissionEnv, mission_env
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS, Planner
 from rtaa.sim.trace import StepRecord
@@ -59,12 +58,6 @@ def available_fallbacks() -> tuple[str, ...]:
     return tuple(sorted(FALLBACKS))
 
 
-def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
-    # `MissionEnv.world_state` returns the fields of `MonitorInput` (the type it
-    # is moving to); monitors and fault models read those fields only.
-    return cast(MonitorInput, env.unwrapped.world_state())  # type: ignore[attr-defined]
-
-
 class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
     """Runs each command through the assurance `loop` and executes what it chose;
     ``info["assurance"]`` is the `AssuredStep`, ``info["decision"]`` its `Decision`."""
@@ -79,6 +72,8 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
             self, monitor=loop.monitor.name, fallback=loop.fallback.name
         )
         gymnasium.ActionWrapper.__init__(self, env)
+        self.world = mission_env(env)
+        """The world whose commands are judged."""
         self.loop = loop
         """The monitor and fallback, composed."""
         self.on_decision = on_decision
@@ -101,8 +96,8 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
     def action(self, action: Any) -> Command | CommandPlan:
         """What the loop lets run: the command, a replacement, a verified fallback
         plan or the emergency law's command."""
-        command = self.env.unwrapped.action_type.to_command(action)  # type: ignore[attr-defined]
-        self.last = self.loop.step(_world_state(self.env), command)
+        command = self.world.action_type.to_command(action)
+        self.last = self.loop.step(self.world.decision_state(), command)
         if self.on_decision is not None:
             self.on_decision(command, self.last)
         return self.last.executed
@@ -289,9 +284,8 @@ class Episode:
         return EpisodeResult(tuple(records), cause)
 
     def _step(self, step: int) -> StepRecord:
-        raw = self.world.world_state()
-        nominal = self.planner.plan(raw)
-        state = cast(MonitorInput, raw)  # the same fields; see `_world_state`
+        state = self.world.decision_state()  # the one snapshot of this decision
+        nominal = self.planner.plan(state)
         margins = platform_values(
             self.mission, state.x, state.y, state.speed, state.target_lane,
             ReachableSets.exact(state.others),
