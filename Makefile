@@ -16,8 +16,9 @@ demo: $(STAMP)
 	$(BIN)/rtaa check specs/adjacent_early.mission --summary
 	$(BIN)/rtaa run specs/adjacent_early.mission --faults checkpoint_persistent --monitor rtaa -q
 
+# The ci hypothesis profile: more examples per property than the default dev profile.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2
+	RTAA_HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q -n 2
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

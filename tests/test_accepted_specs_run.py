@@ -8,10 +8,10 @@ Also: the default step limit of a run comes from the mission's time budget.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from shared import SPEC_FILES
 
 from rtaa.sim.runner import Episode, RunSettings
 from rtaa.sim.world import default_decisions
@@ -22,7 +22,6 @@ from rtaa.spec.mission import Budget, Mission
 from rtaa.testing import missions
 from rtaa.testing.ast import spec_files
 
-SPECS = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.mission"))
 DRAWS = 8
 
 
@@ -37,8 +36,7 @@ def _runs(mission: Mission, monitors: tuple[str, ...] = ("none", "rtaa")) -> Non
         assert 1 <= len(result.records) <= 3
 
 
-@settings(max_examples=1, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=1, database=None, suppress_health_check=[HealthCheck.data_too_large])
 @given(data=st.data())
 def test_every_generated_mission_is_rejected_or_runs(data: st.DataObject) -> None:
     ran = rejected = 0
@@ -53,14 +51,13 @@ def test_every_generated_mission_is_rejected_or_runs(data: st.DataObject) -> Non
     assert ran >= 1  # the interesting branch was exercised
 
 
-@settings(max_examples=1, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=1, database=None, suppress_health_check=[HealthCheck.data_too_large])
 @given(data=st.data())
 def test_every_generated_file_check_accepts_runs(data: st.DataObject) -> None:
     # Generated syntax trees are mostly rejected; the shipped specs (accepted)
     # go through the same path so that the run branch is always taken.
     texts = [format_spec(data.draw(spec_files())) for _ in range(5)]
-    texts += [p.read_text() for p in SPECS[:1]]
+    texts += [p.read_text() for p in SPEC_FILES[:1]]
     ran = 0
     for text in texts:
         result = check_text(text)
@@ -72,12 +69,12 @@ def test_every_generated_file_check_accepts_runs(data: st.DataObject) -> None:
 
 
 def test_the_default_step_limit_comes_from_the_time_budget() -> None:
-    mission = load_mission(SPECS[0])
+    mission = load_mission(SPEC_FILES[0])
     long = dataclasses.replace(mission, budget=Budget(time=80.0, fuel=None))
     assert default_decisions(long) >= 80 / long.monitor.step
     assert Episode(long, RunSettings()).limit == default_decisions(long)
     assert Episode(long, RunSettings(steps=5)).limit == 5
-    for path in SPECS:
+    for path in SPEC_FILES:
         spec = load_mission(path)
         if spec.budget.time is not None:
             assert default_decisions(spec) >= spec.budget.time / spec.monitor.step

@@ -12,11 +12,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from branches import ran, requires
+from hypothesis import event, given
 from hypothesis import strategies as st
+from shared import SPECS
 
 from rtaa.assurance import AssuranceLoop, AssuredStep
 from rtaa.fallback import (
@@ -39,10 +40,8 @@ from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions
 from rtaa.testing.monitor import commands, monitor_inputs
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 MISSIONS = st.sampled_from(SHIPPED) | missions()
-LAWS = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 MONITOR_NAMES = ("rtaa", "platform-only", "current-state", "simplex", "orca", "none")
 
 
@@ -128,7 +127,7 @@ def on_the_road(step: AssuredStep, mission: Mission) -> bool:
 # --- properties --------------------------------------------------------------------
 
 
-@LAWS
+@requires("emergency", "no emergency")
 @given(data=st.data())
 def test_on_any_input_the_loop_gives_a_finite_command_on_the_road_and_never_raises(data):
     mission = data.draw(MISSIONS)
@@ -139,12 +138,12 @@ def test_on_any_input_the_loop_gives_a_finite_command_on_the_road_and_never_rais
     loop = AssuranceLoop(monitor(name, mission), make_fallback("conservative", mission))
     step = loop.step(inp, u_nom)
     event(f"{name}: {step.source}")
+    ran("emergency" if step.emergency else "no emergency")
     assert isinstance(step, AssuredStep)
     assert on_the_road(step, mission)
     assert step.emergency == (step.source == "emergency") == (step.cause is not None)
 
 
-@LAWS
 @given(data=st.data())
 def test_non_finite_input_gives_the_emergency_law_with_that_cause(data):
     mission = data.draw(MISSIONS)
@@ -156,14 +155,14 @@ def test_non_finite_input_gives_the_emergency_law_with_that_cause(data):
     assert step.executed == EmergencyLaw(mission).command(inp)
 
 
-@LAWS
+@requires("rejected")
 @given(data=st.data())
 def test_a_deadline_of_zero_gives_the_emergency_law_on_every_rejection(data):
     mission = data.draw(MISSIONS)
     inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
     loop = AssuranceLoop(monitor("rtaa", mission), make_fallback("conservative", mission), 0.0)
     step = loop.step(inp, u_nom)
-    event("rejected" if not step.decision.accepted else "accepted")
+    ran("rejected" if not step.decision.accepted else "accepted")
     if step.decision.accepted:
         assert step.executed == u_nom and not step.emergency
         return
@@ -173,7 +172,7 @@ def test_a_deadline_of_zero_gives_the_emergency_law_on_every_rejection(data):
     assert step.fallback is not None and step.solve_time > 0
 
 
-@LAWS
+@requires("rejected")
 @given(data=st.data())
 def test_a_fallback_that_raises_gives_the_emergency_law_with_the_exception_as_cause(
     data, test_fallbacks
@@ -187,12 +186,13 @@ def test_a_fallback_that_raises_gives_the_emergency_law_with_the_exception_as_ca
     if step.decision.accepted:
         assert not step.emergency
         return
+    ran("rejected")
     assert step.emergency and step.cause == "fallback raised: RuntimeError: solver exploded"
     assert step.executed == EmergencyLaw(mission).command(inp)
     assert step.kind == "test-raising" and step.fallback is None
 
 
-@LAWS
+@requires("rejected")
 @given(data=st.data())
 def test_what_runs_after_a_rejection_passes_the_monitors_check_or_is_the_emergency_law(
     data, test_fallbacks
@@ -207,6 +207,7 @@ def test_what_runs_after_a_rejection_passes_the_monitors_check_or_is_the_emergen
     if step.decision.accepted:
         event("accepted")
         return
+    ran("rejected")
     if step.emergency:
         event(f"{kind}: emergency")
         assert step.executed == EmergencyLaw(mission).command(inp)

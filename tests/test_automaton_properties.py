@@ -9,8 +9,10 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from branches import ran, requires
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
+from shared import SPEC_FILES
 
 from rtaa.spec.automaton import MissionAutomaton, MissionState
 from rtaa.spec.compile import load_mission
@@ -42,7 +44,7 @@ def _events(mission: Mission, trace: list[Sample], results: dict[str, bool]) -> 
     event(f"trace length {min(len(trace), 10) // 5 * 5}+")
 
 
-@settings(max_examples=300, deadline=None)
+@requires("mission succeeds", "mission fails")
 @given(missions_and_traces())
 def test_automaton_verdict_equals_reference_per_element_and_overall(
     case: tuple[Mission, list[Sample]],
@@ -54,11 +56,12 @@ def test_automaton_verdict_equals_reference_per_element_and_overall(
         state = automaton.step(state, sample)
     verdict = evaluate(mission, trace)
     _events(mission, trace, verdict.results)
+    ran("mission succeeds" if verdict.success else "mission fails")
     assert component_verdicts(automaton, state) == verdict.results
     assert automaton.is_accepting(state) == verdict.success
 
 
-@settings(max_examples=200, deadline=None)
+@requires("rejected")
 @given(missions_and_traces())
 def test_rejecting_components_stay_rejecting_and_fail_every_extension(
     case: tuple[Mission, list[Sample]],
@@ -73,13 +76,15 @@ def test_rejecting_components_stay_rejecting_and_fail_every_extension(
         now = set(automaton.violations(state))
         assert rejected <= now
         rejected = now
+        if now:
+            ran("rejected")
         assert automaton.is_rejecting(state) == bool(now)
     # The trace extends each of its prefixes: whatever a prefix rejected, the
     # whole trace fails too.
     assert all(not full[name] for name in rejected)
 
 
-@settings(max_examples=150, deadline=None)
+@requires("holds", "fails")
 @given(st.data())
 def test_compiled_guards_evaluate_like_the_formulas(data: st.DataObject) -> None:
     mission = data.draw(missions())
@@ -94,10 +99,11 @@ def test_compiled_guards_evaluate_like_the_formulas(data: st.DataObject) -> None
     )
     automaton = MissionAutomaton.from_mission(guarded)
     state = automaton.step(automaton.initial(), sample)
+    ran("holds" if formula.holds(sample) else "fails")
     assert ("rule p" in automaton.violations(state)) == (not formula.holds(sample))
 
 
-@settings(max_examples=100, deadline=None)
+@requires("moved")
 @given(missions_and_traces())
 def test_step_is_pure(case: tuple[Mission, list[Sample]]) -> None:
     mission, trace = case
@@ -107,6 +113,8 @@ def test_step_is_pure(case: tuple[Mission, list[Sample]]) -> None:
     for sample in trace:
         before = state
         state = automaton.step(before, sample)
+        if state != before:
+            ran("moved")
         assert automaton.step(before, sample) == state == other.step(before, sample)
     assert automaton.initial() == other.initial()
 
@@ -114,7 +122,7 @@ def test_step_is_pure(case: tuple[Mission, list[Sample]]) -> None:
 def test_generated_traces_visit_miss_enter_and_cross_deadlines() -> None:
     counts: Counter[str] = Counter()
 
-    @settings(max_examples=200, deadline=None, derandomize=True, database=None)
+    @settings(max_examples=200, derandomize=True, database=None)
     @given(missions_and_traces())
     def count(case: tuple[Mission, list[Sample]]) -> None:
         mission, trace = case
@@ -156,7 +164,7 @@ def test_generated_traces_visit_miss_enter_and_cross_deadlines() -> None:
         assert counts[case] >= 10, (case, sorted(counts.items()))
 
 
-SHIPPED = sorted((Path(__file__).parents[1] / "specs").glob("*.mission"))
+SHIPPED = SPEC_FILES
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -165,7 +173,6 @@ def test_shipped_spec_automaton_agrees_with_reference(path: Path) -> None:
     automaton = MissionAutomaton.from_mission(mission)
     assert to_dot(automaton, mission.name).startswith(f'digraph "{mission.name}" {{')
 
-    @settings(max_examples=40, deadline=None)
     @given(traces(mission))
     def agrees(trace: list[Sample]) -> None:
         state = automaton.initial()

@@ -6,7 +6,7 @@ import dataclasses
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 import rtaa.monitor.orca
@@ -209,7 +209,6 @@ def _episodes_differing_only_in_progress(draw: st.DrawFn):
 
 
 @pytest.mark.parametrize("name", ["none", "simplex", "orca", "platform-only"])
-@settings(max_examples=40, deadline=None)
 @given(case=_episodes_differing_only_in_progress())
 def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, case):
     mission, first, second = case
@@ -221,7 +220,6 @@ def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, 
         assert same_decision(a, b), f"{a.reason} → {a.replacement} vs {b.reason} → {b.replacement}"
 
 
-@settings(max_examples=40, deadline=None)
 @given(case=_episodes_differing_only_in_progress())
 def test_no_assurance_never_rejects(case):
     mission, episode, _ = case

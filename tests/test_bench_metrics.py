@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from branches import ran, requires
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -75,6 +76,7 @@ _steps = st.lists(
 )
 
 
+@requires("skipped a label")
 @given(_steps)
 def test_the_labeller_labels_enough_for_exact_detection(truth: list[tuple]) -> None:
     """Labelling only what `Labeller` asks gives the detection of a fully labelled rollout."""
@@ -86,6 +88,8 @@ def test_the_labeller_labels_enough_for_exact_detection(truth: list[tuple]) -> N
         if labeller.needs(s.faulty, s.rejected):
             label = s.label
             labeller.record(label, s.rejected)  # type: ignore[arg-type]
+        if label is None and s.label is not None:
+            ran("skipped a label")
         partial.append(Step(s.step, s.faulty, s.rejected, label))
     assert detection(partial) == detection(full)
     assert all(s.faulty or s.label is None for s in partial)  # only faulty commands are labelled

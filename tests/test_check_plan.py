@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, event, given, settings
+from branches import ran, requires
+from hypothesis import event, given
 from hypothesis import strategies as st
+from shared import SPECS
 from twins import assert_judged_alike
 
 from rtaa.model.command import Command, CommandPlan
@@ -27,10 +28,8 @@ from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions
 from rtaa.testing.monitor import command_plans, commands, monitor_inputs
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 MISSIONS = st.sampled_from(SHIPPED) | missions()
-LAWS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 _monitors: dict[tuple[int, str, bool], SuccessorSafeMonitor] = {}
 
@@ -47,7 +46,7 @@ def untimed(decision: Decision) -> Decision:
     return dataclasses.replace(decision, elapsed=0.0)
 
 
-@LAWS
+@requires("rejected")
 @given(data=st.data())
 def test_a_held_plan_is_judged_exactly_as_decide_judges_its_command(data):
     mission = data.draw(MISSIONS)
@@ -56,6 +55,7 @@ def test_a_held_plan_is_judged_exactly_as_decide_judges_its_command(data):
         judge = monitor(kind, mission)
         decided = judge.decide(inp, u)
         event(f"{kind.name}: {'accepted' if decided.accepted else 'rejected'}")
+        ran("accepted" if decided.accepted else "rejected")
         checked = judge.check_plan(inp, CommandPlan.held(u))
         # A plan repeating u, in any step length, is the same held command.
         repeated = judge.check_plan(inp, CommandPlan((u, u, u), data.draw(st.integers(1, 20))))
@@ -63,7 +63,7 @@ def test_a_held_plan_is_judged_exactly_as_decide_judges_its_command(data):
         assert same_decision(untimed(decided), untimed(repeated))
 
 
-@LAWS
+@requires("accepted", "rejected")
 @given(data=st.data())
 def test_a_plan_is_judged_as_the_numpy_twin_executes_and_judges_it(data):
     mission = data.draw(MISSIONS)
@@ -72,20 +72,21 @@ def test_a_plan_is_judged_as_the_numpy_twin_executes_and_judges_it(data):
     reference = NumpyReferenceMonitor(mission, traffic="nominal").check_plan(inp, plan)
     event(f"{'accepted' if compiled.accepted else 'rejected'}"
           f"{'' if compiled.violation is None else ' in ' + compiled.violation.region}")
+    ran("accepted" if compiled.accepted else "rejected")
     # As for decide: near standstill the steering law (gain L/2v) magnifies rounding;
     # a plan's speed steps reach low speeds more often than a held command (1.3e-3 m
     # seen at 4 m/s after 4 s), hence 5e-3 here.
     assert_judged_alike(compiled, reference, atol=5e-3)
 
 
-@LAWS
+@requires("rejected in S_m")
 @given(data=st.data())
 def test_compiled_s_m_and_the_python_automaton_check_plans_alike(data):
     mission = data.draw(MISSIONS)
     inp, plan = data.draw(monitor_inputs(mission)), data.draw(command_plans(mission))
     fast = monitor(SuccessorSafeMonitor, mission).check_plan(inp, plan)
     slow = monitor(SuccessorSafeMonitor, mission, compiled_sm=False).check_plan(inp, plan)
-    event("rejected in S_m" if fast.violation and fast.violation.region == "S_m" else "other")
+    ran("rejected in S_m" if fast.violation and fast.violation.region == "S_m" else "other")
     assert same_decision(untimed(fast), untimed(slow))
 
 

@@ -6,9 +6,9 @@ import json
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from shared import ROOT, SPEC_FILES
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -16,8 +16,6 @@ from rtaa.fallback import FALLBACKS
 from rtaa.spec.compile import check_file
 from rtaa.spec.parser import MAX_FILE_BYTES
 
-ROOT = Path(__file__).resolve().parent.parent
-SPECS = sorted((ROOT / "specs").glob("*.mission"))
 GOLDEN = ROOT / "tests" / "golden"
 runner = CliRunner()
 
@@ -31,7 +29,7 @@ def _unregistered_fallbacks() -> list[tuple[str, str]]:
     """(file, kind) of each shipped spec whose fallback kind is not registered here
     (the shipped specs name "mpc", which lands on its own)."""
     out = []
-    for path in SPECS:
+    for path in SPEC_FILES:
         kind = check_file(path).mission.fallback.kind
         if kind not in FALLBACKS:
             out.append((str(path), kind))
@@ -39,7 +37,7 @@ def _unregistered_fallbacks() -> list[tuple[str, str]]:
 
 
 def test_check_accepts_every_shipped_spec_except_a_fallback_that_is_not_registered():
-    code, out = rtaa("check", "--format", "json", *map(str, SPECS))
+    code, out = rtaa("check", "--format", "json", *map(str, SPEC_FILES))
     found = [(d["file"], d["code"], d["message"]) for d in json.loads(out)]
     expected = [(f, "E-UNKNOWN", f"unknown fallback '{k}'") for f, k in _unregistered_fallbacks()]
     assert found == expected
@@ -127,7 +125,7 @@ def test_huge_file_is_refused(tmp_path):
 
 
 def test_bad_format_option_is_a_usage_error():
-    code, _ = rtaa("check", "--format", "xml", str(SPECS[0]))
+    code, _ = rtaa("check", "--format", "xml", str(SPEC_FILES[0]))
     assert code == 2
 
 
@@ -176,5 +174,5 @@ def test_no_traceback_from_the_installed_command_on_garbage(tmp_path):
 
 
 def test_the_shipped_specs_are_in_canonical_form():
-    code, out = rtaa("fmt", "--check", *map(str, SPECS))
+    code, out = rtaa("fmt", "--check", *map(str, SPEC_FILES))
     assert code == 0, out

@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 import pytest
+from shared import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "adjacent_early.mission"
 RTAA = [sys.executable, "-c", "from rtaa.cli import main; main()"]
 

@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from shared import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 STDLIB = set(sys.stdlib_module_names) | {"__future__"}
 
 # package → the top-level modules and rtaa packages it may import (DESIGN.md).

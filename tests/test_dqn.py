@@ -7,11 +7,11 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from shared import ROOT, SPECS
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -37,8 +37,6 @@ from rtaa.sim.policy import (
 from rtaa.sim.runner import Episode, RunSettings
 from rtaa.spec.compile import load_mission
 
-ROOT = Path(__file__).resolve().parent.parent
-SPECS = ROOT / "specs"
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 SHIPPED = ROOT / "rtaa" / "sim" / "data" / "dqn.npz"
 PARTIAL = ROOT / "tests" / "data" / "dqn_partial.npz"
@@ -50,6 +48,7 @@ FIXTURE = ROOT / "tests" / "data" / "dqn_observations.npz"
 shipped = pytest.mark.skipif(
     not SHIPPED.exists(), reason="no trained DQN is shipped in this tree (rtaa/sim/data/dqn.npz)"
 )
+
 runner = CliRunner()
 
 

@@ -21,10 +21,10 @@ from typing import Any
 
 import pytest
 from lark import Lark, Token
+from shared import ROOT
 
 from rtaa.spec.vocabulary import vocabulary
 
-ROOT = Path(__file__).resolve().parent.parent
 EXTENSION = ROOT / "editors" / "vscode"
 GRAMMAR = json.loads((EXTENSION / "syntaxes" / "mission.tmLanguage.json").read_text())
 FILES = sorted((ROOT / "specs").glob("*.mission")) + sorted((ROOT / "tests" / "golden").glob("*"))

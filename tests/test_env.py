@@ -4,15 +4,14 @@ cloning, observation and rendering."""
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from shared import SPECS, small_world
 
 import rtaa.sim
 from rtaa.model.command import Command
@@ -23,27 +22,8 @@ from rtaa.spec.mission import (
     Checkpoint,
     Goal,
     Mission,
-    RestrictedRegion,
-    Road,
-    StartState,
     Traffic,
 )
-
-SPECS = Path(__file__).resolve().parent.parent / "specs"
-
-
-def small_world(**changes: object) -> Mission:
-    """Four lanes, 400 m, no traffic; a checkpoint on lane 0 and a restricted band on 2..3."""
-    mission = Mission(
-        name="small",
-        road=Road(lanes=4, length=400.0, speed_limit=25.0),
-        start=StartState(lane=1, position=0.0, speed=20.0),
-        goal=Goal(start=330.0),
-        checkpoints=(Checkpoint("A", lane=0, start=100.0, end=140.0),),
-        restricted=(RestrictedRegion("R", lanes=(2, 3), start=200.0, end=280.0),),
-        budget=Budget(time=40.0, fuel=0.5),
-    )
-    return dataclasses.replace(mission, **changes)
 
 
 def drive(env: MissionEnv, command: Command, limit: int = 100) -> dict:
@@ -69,10 +49,16 @@ def trajectory(env: MissionEnv, commands: list[Command]) -> list[np.ndarray]:
 
 
 def test_check_env_passes_on_small_world_with_traffic() -> None:
+    """gymnasium's checker finds no API error; its one warning is the advice to use a
+    symmetric, normalised action Box (ours is lane × m/s on purpose)."""
     env = gymnasium.make(ENV_ID, mission=small_world(traffic=Traffic(vehicles=3)))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # advice on Box bounds, not API errors
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         check_env(env.unwrapped)
+    messages = [str(w.message) for w in caught]
+    assert messages, "the Box advice is expected"
+    assert all("we recommend using a symmetric and normalized space" in m for m in messages), (
+        messages)
 
 
 def test_registered_env_loads_a_shipped_spec_by_path() -> None:
@@ -83,18 +69,18 @@ def test_registered_env_loads_a_shipped_spec_by_path() -> None:
     assert info["cause"] is None and info["time"] == 0.0
 
 
-def test_rejects_both_mission_and_spec() -> None:
+def test_rejects_both_mission_and_spec(small: Mission) -> None:
     with pytest.raises(TypeError, match="not both"):
-        MissionEnv(mission=small_world(), spec=SPECS / "adjacent_early.mission")
+        MissionEnv(mission=small, spec=SPECS / "adjacent_early.mission")
 
 
-def test_rejects_unknown_config_key_instead_of_ignoring_it() -> None:
+def test_rejects_unknown_config_key_instead_of_ignoring_it(small: Mission) -> None:
     with pytest.raises(KeyError, match="vehicle_count"):
-        MissionEnv(mission=small_world(), config={"vehicle_count": 3})
+        MissionEnv(mission=small, config={"vehicle_count": 3})
 
 
-def test_action_box_is_rounded_and_clipped_like_a_command() -> None:
-    env = MissionEnv(mission=small_world(), seed=0)
+def test_action_box_is_rounded_and_clipped_like_a_command(small: Mission) -> None:
+    env = MissionEnv(mission=small, seed=0)
     env.step(np.array([0.6, 99.0], dtype=np.float32))
     assert env.world_state().target_lane == 1
     assert env.world_state().target_speed == 40.0
@@ -102,8 +88,8 @@ def test_action_box_is_rounded_and_clipped_like_a_command() -> None:
     assert env.world_state().target_lane == 0
 
 
-def test_rejects_non_finite_command() -> None:
-    env = MissionEnv(mission=small_world(), seed=0)
+def test_rejects_non_finite_command(small: Mission) -> None:
+    env = MissionEnv(mission=small, seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(Command(1, math.nan))
 
@@ -111,8 +97,8 @@ def test_rejects_non_finite_command() -> None:
 # --- termination causes ------------------------------------------------------------
 
 
-def test_drive_that_skips_checkpoint_ends_with_missed_checkpoint() -> None:
-    env = MissionEnv(mission=small_world(), seed=0)
+def test_drive_that_skips_checkpoint_ends_with_missed_checkpoint(small: Mission) -> None:
+    env = MissionEnv(mission=small, seed=0)
     info = drive(env, Command(1, 20.0))
     assert info["cause"] == "missed checkpoint"
     assert info["violations"] == ("checkpoint A",)
@@ -128,8 +114,10 @@ def test_drive_into_restricted_lanes_ends_with_restricted_entry() -> None:
     assert 200.0 <= env.world_state().x <= 202.0
 
 
-def test_checkpoint_visited_in_its_lane_is_reported_and_the_goal_ends_in_success() -> None:
-    env = MissionEnv(mission=small_world(), seed=0)
+def test_checkpoint_visited_in_its_lane_is_reported_and_the_goal_ends_in_success(
+    small: Mission,
+) -> None:
+    env = MissionEnv(mission=small, seed=0)
     env.step(Command(0, 20.0))
     info = drive(env, Command(0, 20.0))
     assert info["cause"] == "success" and info["success"]

@@ -9,10 +9,10 @@ operations up to rounding; measured there ≤ 3e-14).
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
+from shared import SPECS
 
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.state import MonitorInput
@@ -22,7 +22,6 @@ from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import Traffic
 
 TOLERANCE = 1e-9
-SPECS = Path(__file__).resolve().parent.parent / "specs"
 MISSION = dataclasses.replace(
     load_mission(SPECS / "adjacent_early.mission"), traffic=Traffic(vehicles=0)
 )

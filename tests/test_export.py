@@ -11,6 +11,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from shared import ROOT
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -18,7 +19,6 @@ from rtaa.spec.compile import check_text, load_mission
 from rtaa.spec.formula import Sample
 from rtaa.spec.stl import to_stl
 
-ROOT = Path(__file__).resolve().parent.parent
 runner = CliRunner()
 
 MISSION = """mission m {

@@ -8,7 +8,8 @@ from collections.abc import Sequence
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from branches import ran, requires
+from hypothesis import given
 from hypothesis import strategies as st
 
 from rtaa.fallback import (
@@ -148,7 +149,7 @@ def _one_period(state: np.ndarray, command: Command) -> np.ndarray:
     return reference_step(state, [command.target_lane, command.target_speed], CONFIG)[0]
 
 
-@settings(max_examples=60, deadline=None)
+@requires("restored")
 @given(
     headway=st.floats(0.5, 150.0),
     ego_speed=st.floats(0.0, 30.0),
@@ -163,6 +164,7 @@ def test_ends_the_period_at_the_time_gap_whenever_the_law_can_restore_it(
     if result.diagnostics["gap_speed"] < 0:
         assert result.command.target_speed == 0.0
         return
+    ran("restored")
     after = _one_period(np.array([100.0, 4.0, 0.0, ego_speed, 0.0]), result.command)
     leader_x = 100.0 + length + headway + leader_speed * FALLBACK.period
     end_headway = leader_x - after[0] - length
@@ -185,7 +187,6 @@ def test_repeated_application_restores_and_keeps_the_time_gap_behind_a_steady_le
     assert all(later <= earlier + 1e-9 for earlier, later in itertools.pairwise(speeds))
 
 
-@settings(max_examples=80, deadline=None)
 @given(
     y=st.floats(-3.0, 11.0),
     speed=st.floats(-5.0, 45.0),

@@ -7,7 +7,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from branches import ran, requires
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from rtaa.spec import feasibility
@@ -364,7 +365,6 @@ def drives(draw: st.DrawFn) -> tuple[Mission, Drive]:
     return m, d
 
 
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 ROUNDING = 1e-9
 """Seconds (and litres) of slack for the binary rounding of the drive's own integration:
 an optimal drive meets the bound exactly, up to the last bit."""
@@ -375,7 +375,6 @@ ENUMERATED = pytest.mark.parametrize("enumerated", [feasibility.MAX_ENUMERATED, 
 
 
 @ENUMERATED
-@SETTINGS
 @given(case=drives())
 def test_no_successful_drive_is_faster_or_more_frugal_than_the_bound(
     enumerated: int, case: tuple[Mission, Drive]
@@ -391,7 +390,6 @@ def test_no_successful_drive_is_faster_or_more_frugal_than_the_bound(
 
 
 @ENUMERATED
-@SETTINGS
 @given(case=drives(), slack=st.floats(ROUNDING, 5.0), know_y=st.booleans())
 def test_bound_never_calls_a_state_of_a_successful_drive_infeasible(
     enumerated: int, case: tuple[Mission, Drive], slack: float, know_y: bool
@@ -411,7 +409,7 @@ def test_bound_never_calls_a_state_of_a_successful_drive_infeasible(
         assert bound.is_feasible(state), bound.obligations(state)
 
 
-@settings(max_examples=30, deadline=None)
+@requires("feasible", "infeasible")
 @given(case=drives(), step=st.integers(0, 10_000))
 def test_is_feasible_agrees_with_the_margins_of_the_obligations(
     case: tuple[Mission, Drive], step: int
@@ -420,4 +418,5 @@ def test_is_feasible_agrees_with_the_margins_of_the_obligations(
     tight = replace(m, budget=Budget(time=d.goal_time, fuel=d.fuel * 0.9))
     bound = FeasibilityBound.from_mission(tight)
     state = d.states[step % len(d.states)]
+    ran("feasible" if bound.is_feasible(state) else "infeasible")
     assert bound.is_feasible(state) == all(o.margin >= 0 for o in bound.obligations(state))

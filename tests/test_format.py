@@ -6,13 +6,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from shared import ROOT
 
 from rtaa.spec import ast
 from rtaa.spec.diagnostics import SpecError
 from rtaa.spec.format import format_formula, format_pattern, format_spec, format_text
 from rtaa.spec.parser import parse_text
 
-ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted((ROOT / "specs").glob("*.mission")) + sorted(
     (ROOT / "tests" / "golden").glob("*.mission")
 )

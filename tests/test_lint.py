@@ -8,7 +8,8 @@ import math
 from typing import Any
 
 import pytest
-from hypothesis import event, given, settings
+from branches import ran, requires
+from hypothesis import given
 from hypothesis import strategies as st
 
 from rtaa.spec.dot import describe
@@ -187,14 +188,14 @@ def ruled_traces(draw: st.DrawFn) -> tuple[Mission, list[Sample]]:
     return m, [start, *trace]
 
 
-@settings(max_examples=100, deadline=None)
+@requires("verdict")
 @given(case=ruled_traces())
 def test_vacuity_verdicts_agree_with_the_reference_evaluator(
     case: tuple[Mission, list[Sample]],
 ) -> None:
     m, trace = case
     [verdict] = vacuous_in(m)
-    event("verdict" if verdict else "no verdict")
+    ran("verdict" if verdict else "no verdict")
     if verdict is None:
         return
     holds = evaluate(m, trace).results["rule r"]
@@ -249,13 +250,13 @@ def tiny_samples(draw: st.DrawFn) -> Sample:
     return Sample(lane=lane, y=y, **values)
 
 
-@settings(max_examples=200, deadline=None)
+@requires("verdict")
 @given(formula=tiny_formulas, states=st.lists(tiny_samples(), min_size=20, max_size=20))
 def test_always_verdicts_agree_with_the_formula_on_every_state(
     formula: StateFormula, states: list[Sample]
 ) -> None:
     [verdict] = vacuous_in(dataclasses.replace(TINY, rules=(RuleSpec("r", AlwaysP(formula)),)))
-    event("verdict" if verdict else "no verdict")
+    ran("verdict" if verdict else "no verdict")
     if verdict is not None:
         holds = "always holds" in verdict.message
         for s in states:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from shared import ROOT
 from typer.testing import CliRunner
 
 pytest.importorskip("pygls", reason="pygls is not installed: pip install 'rtaa[lsp]'")
@@ -24,7 +25,6 @@ from pygls.uris import from_fs_path
 from rtaa.cli import app
 from rtaa.lsp.server import create_server
 
-ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = sorted((ROOT / "tests" / "golden").glob("*.mission"))
 TOUR = ROOT / "specs" / "tour.mission"
 

@@ -12,12 +12,13 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from branches import ran, requires
+from hypothesis import event, given
 from hypothesis import strategies as st
+from shared import SPECS
 
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput, OtherVehicles
@@ -38,7 +39,6 @@ from rtaa.spec.mission import Checkpoint, Mission
 from rtaa.testing.missions import missions, samples, traces
 from rtaa.testing.monitor import commands, monitor_inputs
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 
 _pairs: dict[tuple[int, int], tuple[SuccessorSafeMonitor, SuccessorSafeMonitor]] = {}
@@ -111,7 +111,7 @@ def odd(draw: st.DrawFn, sample: Sample) -> Sample:
     return sample
 
 
-@settings(max_examples=300, deadline=None)
+@requires("moved")
 @given(data=st.data())
 def test_compiled_automaton_steps_as_the_python_automaton(data):
     mission = data.draw(varied_missions())
@@ -121,13 +121,16 @@ def test_compiled_automaton_steps_as_the_python_automaton(data):
     for sample in data.draw(traces(mission)):
         sample = odd(data.draw, sample)
         locations, registers = step(list(state.locations), list(state.registers), row(sample))
-        state = automaton.step(state, sample)
+        moved = automaton.step(state, sample)
+        if moved != state:
+            ran("moved")
+        state = moved
         assert np.asarray(locations).ravel().tolist() == list(state.locations)
         np.testing.assert_array_equal(np.asarray(registers).ravel(), state.registers)
     event(f"ends {'accepting' if automaton.is_accepting(state) else 'not accepting'}")
 
 
-@settings(max_examples=400, deadline=None)
+@requires("feasible", "infeasible")
 @given(data=st.data())
 def test_compiled_bound_is_feasible_exactly_where_the_python_bound_is(data):
     mission = data.draw(varied_missions())
@@ -151,11 +154,12 @@ def test_compiled_bound_is_feasible_exactly_where_the_python_bound_is(data):
                         remaining, sample.y)
     expected = FeasibilityBound.from_mission(mission).is_feasible(progress)
     event(f"feasible: {expected}; {len(names)} checkpoints")
+    ran("feasible" if expected else "infeasible")
     compiled = feasibility_function(mission)([float(v) for v in visited], row(sample))
     assert bool(float(compiled)) == expected
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@requires("S_m")
 @given(data=st.data())
 def test_compiled_s_m_decides_as_the_python_automaton_and_bound(data):
     mission = data.draw(varied_missions())
@@ -167,6 +171,7 @@ def test_compiled_s_m_decides_as_the_python_automaton_and_bound(data):
     same(decision, reference.decide(inp, u_nom))
     region = decision.violation.region if decision.violation else "accepted"
     event(f"{region}; compiled S_m {'built' if fast.mission_kernel else 'not built'}")
+    ran(region)
     # Beyond the decision: the first k ∉ S_m over all H, with the prediction just made.
     state = fast.admissibility.state_of(inp)
     if fast.mission_kernel is None or state is None or decision.successors is None:

@@ -9,7 +9,8 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from branches import ran, requires
+from hypothesis import given
 from hypothesis import strategies as st
 
 from rtaa.model import (
@@ -50,7 +51,6 @@ def _call(function, *args) -> np.ndarray:
 # --- CasADi against the numpy reference -------------------------------------
 
 
-@settings(max_examples=80, deadline=None)
 @given(state=states, command=commands)
 def test_casadi_step_agrees_with_numpy_reference_to_1e9(state, command):
     casadi_next = np.array(MODEL.step(state, command)).ravel()
@@ -58,7 +58,6 @@ def test_casadi_step_agrees_with_numpy_reference_to_1e9(state, command):
     np.testing.assert_allclose(casadi_next, numpy_next, rtol=0, atol=1e-9)
 
 
-@settings(max_examples=80, deadline=None)
 @given(state=states, command=commands)
 def test_casadi_frame_controls_agree_with_numpy_reference(state, command):
     after, controls = MODEL.frame(state, command)
@@ -78,7 +77,6 @@ def test_steering_saturates_at_max_steering_when_far_from_target_lane_at_low_spe
 steering_limits = st.sampled_from([math.pi / 3, 0.3, math.pi / 2, 2.0])
 
 
-@settings(max_examples=120, deadline=None)
 @given(state=states, command=commands, max_steering=steering_limits)
 def test_frame_next_state_is_the_bicycle_under_the_frames_own_controls(
     state, command, max_steering
@@ -161,9 +159,13 @@ def test_model_without_fuel_model_holds_the_fuel_state():
     assert after[4] == 0.7
 
 
-@settings(max_examples=60, deadline=None)
+@requires("accelerating", "reversing")
 @given(speed=st.floats(-5, 45), accel=st.floats(-8, 8))
 def test_fuel_rate_equals_vehicle_params_fuel_rate(speed, accel):
+    if speed > 0 and accel > 0:
+        ran("accelerating")
+    if speed < 0:
+        ran("reversing")
     assert float(FUEL.rate(speed, accel)) == pytest.approx(
         VehicleParams().fuel_rate(speed, accel), rel=1e-12, abs=1e-15
     )
@@ -263,10 +265,11 @@ def test_gap_is_infinite_without_other_vehicles():
     assert gap(0.0, 0.0, [], [], 5.0, 2.0) == math.inf
 
 
-@settings(max_examples=60, deadline=None)
+@requires("overlapping", "apart")
 @given(dx=st.floats(-20, 20), dy=st.floats(-10, 10))
 def test_gap_is_zero_exactly_when_footprints_overlap(dx, dy):
     overlapping = abs(dx) <= 5.0 and abs(dy) <= 2.0
+    ran("overlapping" if overlapping else "apart")
     distance = gap(0.0, 0.0, [dx], [dy], 5.0, 2.0)
     assert (distance == 0.0) == overlapping
     assert distance <= math.hypot(dx, dy)
@@ -332,6 +335,7 @@ def test_road_margin_is_negative_when_the_footprint_leaves_the_road():
     np.testing.assert_allclose(road_margin(np.array([14.0, 6.0]), 2.0, 4.0, 4), [-1.0, 7.0])
 
 
+@requires("clipped", "within the bound")
 @given(st.floats(-2.0, 2.0) | st.sampled_from([
     math.sin(math.pi / 4), math.nextafter(math.sin(math.pi / 4), 1.0), 1.0, -1.0,
     -math.sin(math.pi / 4), math.nextafter(-math.sin(math.pi / 4), -1.0),
@@ -342,6 +346,7 @@ def test_heading_reference_equals_highway_env_and_has_a_finite_derivative(ratio)
     clip(arcsin(clip(u, ±1)), ±π/4) exactly, for every u, and the law's derivative is
     finite."""
     bound = tracking._HEADING_SINE
+    ran("clipped" if abs(ratio) > bound else "within the bound")
     ours = np.clip(np.arcsin(np.clip(ratio, -bound, bound)), -np.pi / 4, np.pi / 4)
     highway_env = np.clip(np.arcsin(np.clip(ratio, -1, 1)), -np.pi / 4, np.pi / 4)
     assert ours == highway_env

@@ -118,7 +118,7 @@ def test_prediction_matches_controlled_vehicle_on_narrow_lanes_through_every_cli
     assert max_steering == pytest.approx(ControlledVehicle.MAX_STEERING_ANGLE)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12)
 @given(
     lane=st.integers(0, 3),
     speed=st.floats(0.5, 40),
@@ -142,7 +142,7 @@ def test_prediction_matches_controlled_vehicle_from_random_states(lane, speed, h
     np.testing.assert_allclose(predicted, observed, rtol=0, atol=TOLERANCE)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(
     speed=st.floats(-45, 45),
     heading=st.floats(-3.0, 3.0),

@@ -6,10 +6,11 @@ import dataclasses
 import math
 
 import numpy as np
-from hypothesis import assume, given, settings
+from branches import ran, requires
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from rtaa.model.platform import gap, road_margin, ttc
+from rtaa.model.platform import gap, lane_index, road_margin, ttc
 from rtaa.model.reachable import ReachableSets
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.admissible import (
@@ -62,7 +63,7 @@ def others_from(ex: float, rows: list[tuple[float, int, float, float]]) -> Other
 # --- S_p on exact states --------------------------------------------------------
 
 
-@settings(max_examples=150, deadline=None)
+@requires("closing on a vehicle ahead")
 @given(lane=lanes, dy=st.floats(-1.9, 1.9), speed=st.floats(0, 35), target=lanes, rows=vehicle_rows)
 def test_exact_state_values_are_the_platform_definitions(lane, dy, speed, target, rows):
     ex, ey = 100.0, lane * ROAD.lane_width + dy
@@ -71,9 +72,11 @@ def test_exact_state_values_are_the_platform_definitions(lane, dy, speed, target
     ahead = [round(dx, 9) for dx, *_ in rows if dx > 0]
     assume(len(ahead) == len(set(ahead)))
     values = platform_values(MISSION, ex, ey, speed, target, ReachableSets.exact(others))
-    own_lane = int(np.ceil(ey / ROAD.lane_width - 0.5).clip(0, ROAD.lanes - 1))
+    own_lane = int(lane_index(ey, ROAD.lane_width, ROAD.lanes))
     expected_ttc = ttc(ex, speed, own_lane, others.x, others.y, others.vx, CAR.length, CAR.width,
                        ROAD.lane_width, target_lane=target)
+    if np.isfinite(expected_ttc):
+        ran("closing on a vehicle ahead")
     assert values.gap[0] == gap(ex, ey, others.x, others.y, CAR.length, CAR.width)
     assert values.ttc[0] == expected_ttc
     assert values.road_margin[0] == road_margin(ey, CAR.width, ROAD.lane_width, ROAD.lanes)
@@ -98,7 +101,6 @@ def boxes_and_points(draw: st.DrawFn) -> tuple[ReachableSets, OtherVehicles]:
     return sets, OtherVehicles.from_rows(rows)
 
 
-@settings(max_examples=200, deadline=None)
 @given(case=boxes_and_points(), ey=st.floats(-1, 13), speed=st.floats(0, 35), target=lanes)
 def test_worst_case_over_boxes_bounds_every_configuration_inside_them(case, ey, speed, target):
     sets, inside = case

@@ -27,8 +27,7 @@ def monitor(request: pytest.FixtureRequest):
     return make_monitor(request.param, MISSION)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-          HealthCheck.function_scoped_fixture])
+@settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(case=malformed_decisions(MISSION))
 def test_malformed_input_is_rejected_as_input_never_raised(monitor, case) -> None:
     inp, u, kind = case
@@ -44,8 +43,7 @@ def test_malformed_input_is_rejected_as_input_never_raised(monitor, case) -> Non
     assert step.command.is_finite(), kind
 
 
-@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-          HealthCheck.function_scoped_fixture])
+@settings(max_examples=3, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(inp=monitor_inputs(MISSION, max_vehicles=3), u=commands(MISSION))
 def test_every_kind_of_malformed_input_is_rejected_by_every_monitor(inp, u) -> None:
     # Every kind on the same drawn decision: the class, not one example of it.
@@ -58,7 +56,6 @@ def test_every_kind_of_malformed_input_is_rejected_by_every_monitor(inp, u) -> N
             assert decision.violation.region == "input", (name, kind)
 
 
-@settings(max_examples=40, deadline=None)
 @given(inp=monitor_inputs(MISSION), u=commands(MISSION))
 def test_well_formed_input_passes_the_validation(inp, u) -> None:
     assert input_problem(inp, u, MISSION) is None
@@ -71,7 +68,7 @@ def test_decide_none_rejects_in_every_monitor() -> None:
         assert decision.violation.region == "input"
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20)
 @given(case=malformed_decisions(MISSION))
 def test_no_assurance_accepts_anything_without_raising(case) -> None:
     inp, u, _ = case

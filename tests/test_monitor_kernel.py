@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from branches import ran, requires
+from hypothesis import given
 from hypothesis import strategies as st
+from shared import SPECS
 
 from rtaa.model.command import executable_lane
 from rtaa.model.compiled import compiled
@@ -34,7 +35,6 @@ from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions
 from rtaa.testing.monitor import commands, monitor_inputs
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 BOUNDS = [*TRAFFIC_MODELS.values(), TrafficBounds(1.5, 8.0, 0.5, 0.2)]
 
@@ -49,7 +49,7 @@ def kernel(mission: Mission, bounds: int) -> AdmissibilityKernel:
     return _kernels[key]
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@requires("lane change")
 @given(data=st.data())
 def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(data):
     mission = data.draw(st.sampled_from(SHIPPED) | missions())
@@ -77,8 +77,10 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
                       BOUNDS[bounds], period)
     previous_y = inp.y
     for step, (x, y, _heading, speed, _fuel) in enumerate(k.successors):
-        current = int(np.clip(np.floor(previous_y / road.lane_width + 0.5), 0, road.lanes - 1))
+        current = int(lane_index(previous_y, road.lane_width, road.lanes))
         held = executable_lane(u_nom.target_lane, current, road.lanes)
+        if held != current:
+            ran("lane change")
         values = platform_values(mission, x, y, speed, held, sets.at(step), None,
                                  judged.at(step))
         row = k.steps[step]
@@ -101,7 +103,7 @@ def relevant_only(mission: Mission, bounds: int) -> AdmissibilityKernel:
     return _relevant_only[key]
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@requires("some successor below the limit")
 @given(data=st.data())
 def test_successor_values_of_the_relevant_vehicles_are_exact_wherever_they_break_a_limit(data):
     mission = data.draw(st.sampled_from(SHIPPED) | missions())
@@ -116,7 +118,7 @@ def test_successor_values_of_the_relevant_vehicles_are_exact_wherever_they_break
     for column, limit in ((STEP_GAP, gap_limit(mission)), (STEP_TTC, mission.platform.ttc)):
         found, expected = relevant.steps[:, column], exact.steps[:, column]
         broken = ~(expected >= limit)
-        event(f"{'some' if broken.any() else 'no'} successor below the limit")
+        ran(f"{'some' if broken.any() else 'no'} successor below the limit")
         np.testing.assert_array_equal(found[broken], expected[broken])
         assert np.all(found[~broken] >= limit)
 

@@ -12,12 +12,13 @@ from __future__ import annotations
 import itertools
 import math
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from branches import ran, requires
+from hypothesis import assume, event, given
 from hypothesis import strategies as st
+from shared import SPECS
 from twins import assert_judged_alike
 
 from rtaa.model.command import executable_lane
@@ -44,12 +45,8 @@ from rtaa.spec.mission import Mission
 from rtaa.testing.missions import missions
 from rtaa.testing.monitor import commands, monitor_inputs
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 MISSIONS = st.sampled_from(SHIPPED) | missions()
-LAWS = settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
 
 _monitors: dict[tuple[int, str, int, str | None], object] = {}
 
@@ -139,7 +136,7 @@ def verdicts(
 # --- (a) Table I ------------------------------------------------------------------
 
 
-@settings(LAWS, max_examples=150)
+@requires("accepted", "rejected in S_p", "rejected in S_m")
 @given(data=st.data())
 def test_table_i_accepts_exactly_when_every_successor_is_platform_safe_and_feasible(data):
     mission = data.draw(MISSIONS)
@@ -152,11 +149,13 @@ def test_table_i_accepts_exactly_when_every_successor_is_platform_safe_and_feasi
     event(f"Table I: {'safe' if safe else 'unsafe'} & {'feasible' if feasible else 'infeasible'}")
     assert decision.accepted == (safe and feasible)
     if decision.accepted:
+        ran("accepted")
         assert decision.violation is None
         return
     first = next(k for k, (sp, sm) in enumerate(per_k, start=1) if not (sp and sm))
     assert decision.violation is not None and decision.violation.step == first
     assert decision.violation.region == ("S_p" if not per_k[first - 1][0] else "S_m")
+    ran(f"rejected in {decision.violation.region}")
     assert decision.replacement is None  # the monitor only judges
 
 
@@ -173,7 +172,6 @@ def test_a_command_rejected_at_horizon_h_is_rejected_the_same_way_at_every_longe
     accepted, or rejected only for one kind of reason)."""
     rejected: Counter[str] = Counter()
 
-    @LAWS
     @given(data=st.data())
     def rejected_at_h_stays_rejected(data):
         mission = data.draw(MISSIONS)
@@ -197,7 +195,6 @@ def test_a_command_rejected_at_horizon_h_is_rejected_the_same_way_at_every_longe
 
 
 @pytest.mark.parametrize("traffic", sorted(TRAFFIC_MODELS))
-@LAWS
 @given(data=st.data())
 def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(data, traffic):
     """Under every traffic model (the current-state variant sees no traffic)."""
@@ -218,7 +215,7 @@ def test_every_variant_rejects_a_non_finite_number_anywhere_in_input_or_command(
 # --- (d), (e) the diagnostic variants -------------------------------------------------
 
 
-@LAWS
+@requires("accepted", "rejected")
 @given(data=st.data())
 def test_platform_only_rejects_only_for_platform_predicates_and_exactly_when_unsafe(data):
     mission = data.draw(MISSIONS)
@@ -228,11 +225,12 @@ def test_platform_only_rejects_only_for_platform_predicates_and_exactly_when_uns
     per_k, nearest = verdicts(mission, judge, inp, decision)
     assume(nearest > 1e-7)
     assert decision.accepted == all(sp for sp, _ in per_k)
+    ran("accepted" if decision.accepted else "rejected")
     if not decision.accepted:
         assert decision.violation is not None and decision.violation.region == "S_p"
 
 
-@LAWS
+@requires("current state in S_m", "current state outside S_m")
 @given(data=st.data())
 def test_current_state_never_rejects_a_command_whose_current_state_is_in_s_m(data):
     mission = data.draw(MISSIONS)
@@ -243,7 +241,7 @@ def test_current_state_never_rejects_a_command_whose_current_state_is_in_s_m(dat
                  inp.speed, fuel=inp.fuel)
     assert inp.mission_state is not None
     in_s_m = mission_violation(mission, inp.mission_state, now) is None  # type: ignore[arg-type]
-    event(f"current state {'in' if in_s_m else 'outside'} S_m")
+    ran(f"current state {'in' if in_s_m else 'outside'} S_m")
     assert decision.accepted == in_s_m
     assert decision.successors is None
 
@@ -251,13 +249,14 @@ def test_current_state_never_rejects_a_command_whose_current_state_is_in_s_m(dat
 # --- the compiled monitor against its numpy twin ------------------------------------
 
 
-@LAWS
+@requires("accepted", "rejected")
 @given(data=st.data())
 def test_compiled_monitor_decides_as_the_numpy_reference(data):
     mission = data.draw(MISSIONS)
     inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
     compiled = monitor(SuccessorSafeMonitor, mission).decide(inp, u_nom)
     reference = NumpyReferenceMonitor(mission).decide(inp, u_nom)
+    ran("accepted" if compiled.accepted else "rejected")
     # Near standstill highway-env's steering law divides by a speed floored at
     # 0.01 m/s, which magnifies rounding; positions still agree to a millimetre.
     assert_judged_alike(compiled, reference, atol=1e-3)
@@ -268,7 +267,7 @@ def test_compiled_monitor_decides_as_the_numpy_reference(data):
 _by_model: dict[tuple[int, str], PlatformOnlyMonitor] = {}
 
 
-@settings(LAWS, max_examples=150)
+@requires("accepted")
 @given(data=st.data(), traffic=st.sampled_from(sorted(TRAFFIC_MODELS)))
 def test_no_accepted_commands_predicted_frame_overlaps_a_vehicles_reachable_set(data, traffic):
     mission = data.draw(MISSIONS)
@@ -282,6 +281,7 @@ def test_no_accepted_commands_predicted_frame_overlaps_a_vehicles_reachable_set(
     event(f"{traffic}: {'accepted' if decision.accepted else 'rejected'}")
     if not decision.accepted:
         return
+    ran("accepted")
     kernel = judge.kernel
     frames = kernel.frames[: judge.horizon * kernel.frames_per_step]
     times = kernel.config.frame_dt * np.arange(1, len(frames) + 1)

@@ -13,12 +13,12 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
+from shared import SPECS
 
 from rtaa.model.command import Command
 from rtaa.model.reachable import (
@@ -33,7 +33,6 @@ from rtaa.sim.env import MissionEnv
 from rtaa.sim.world import ROAD_NODES
 from rtaa.spec.compile import load_mission
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 
 

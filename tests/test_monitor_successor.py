@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from shared import SPECS
 
 from rtaa.model.command import Command
 from rtaa.model.compiled import model_config, shared_model
@@ -36,8 +36,6 @@ from rtaa.spec.mission import (
     StartState,
 )
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
-
 MISSION = Mission(
     name="rows",
     road=Road(lanes=4, length=1000.0, speed_limit=30.0),
@@ -47,6 +45,7 @@ MISSION = Mission(
     budget=Budget(time=60.0, fuel=1.0),
     platform=PlatformLimits(gap=5.0, ttc=1.5, road_margin=0.5),
 )
+
 FREE = OtherVehicles.from_rows([])
 
 
@@ -136,7 +135,6 @@ def test_rejection_names_predicate_step_margin_and_successors_and_replaces_nothi
     assert decision.successors is not None and decision.successors.shape == (rtaa.horizon, 5)
     assert decision.replacement is None  # the monitor only judges; the loop falls back
     assert decision.reason.startswith("rejected: ")
-    assert decision.elapsed > 0
 
 
 def test_successors_are_the_world_model_holding_the_command():

@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from branches import ran, requires
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
+from shared import SPEC_FILES
 
 from rtaa.fallback import FALLBACKS, MPCFallback, make_fallback
 from rtaa.fallback.lane_plans import LanePlan, MissionLanes
@@ -21,8 +23,7 @@ from rtaa.model.reference import reference_frame
 from rtaa.spec.compile import load_mission
 from rtaa.testing import monitor_inputs
 
-SPECS = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.mission"))
-LAYOUTS = [p for p in SPECS if p.stem != "tour"]
+LAYOUTS = [p for p in SPEC_FILES if p.stem != "tour"]
 
 
 @functools.cache
@@ -115,13 +116,13 @@ def _stated_violations(fallback: MPCFallback, inp, result) -> list[str]:
 
 
 @pytest.mark.parametrize("path", LAYOUTS, ids=lambda p: p.stem)
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@requires("status ok")
 @given(data=st.data())
 def test_a_plan_with_status_ok_keeps_its_constraints_on_the_reference_rollout(path, data):
     fallback = _mpc(path)
     inp = data.draw(monitor_inputs(fallback.mission, max_vehicles=10))
     result = fallback.solve(inp)
-    event(f"status {result.status}")
+    ran(f"status {result.status}")
     if result.status != "ok":
         assert result.cause
         return
@@ -279,7 +280,8 @@ def test_a_plan_shorter_than_a_period_has_no_delayed_change_and_runs_what_it_rol
 
 
 @pytest.mark.parametrize("path", LAYOUTS, ids=lambda p: p.stem)
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25)
+@requires("rejected")
 @given(data=st.data())
 def test_with_the_mpc_what_runs_after_a_rejection_passes_the_monitor_or_is_the_emergency_law(
     path, data
@@ -304,6 +306,7 @@ def test_with_the_mpc_what_runs_after_a_rejection_passes_the_monitor_or_is_the_e
     if step.decision.accepted:
         event("accepted")
         return
+    ran("rejected")
     if step.emergency:
         event(f"emergency: {(step.cause or '').split(':')[0].split(' (')[0]}")
         assert step.executed == EmergencyLaw(fallback.mission).command(inp)

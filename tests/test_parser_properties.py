@@ -13,7 +13,8 @@ from __future__ import annotations
 import re
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from branches import ran, requires
+from hypothesis import given
 from hypothesis import strategies as st
 
 from rtaa.spec import ast
@@ -105,14 +106,14 @@ faults f for small { fault s: checkpoint { target A; active when time >= 10 s
 
 # Generated files are formatted, parsed and formatted again; keep their
 # number modest so the suite stays fast on two cores.
-FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def parses_or_diagnoses(text: str) -> ast.SpecFile | None:
     """The AST of `text`, or None after checking the `SpecError` it raised."""
     try:
-        return parse_text(text, "fuzz.mission")
+        tree = parse_text(text, "fuzz.mission")
     except SpecError as err:
+        ran("diagnostics")
         assert err.diagnostics
         last_line = text.count("\n") + 1
         for diag in err.diagnostics:
@@ -120,6 +121,8 @@ def parses_or_diagnoses(text: str) -> ast.SpecFile | None:
             assert diag.span.column >= 1, diag
         assert str(err)  # renders with its caret, no traceback
         return None
+    ran("ast")
+    return tree
 
 
 def assert_formats_faithfully(text: str, tree: ast.SpecFile) -> None:
@@ -145,7 +148,6 @@ def in_mission(*items: ast.MissionItem) -> ast.SpecFile:
 # --- (a) parse inverts format ---------------------------------------------------------
 
 
-@FAST
 @given(spec_files())
 def test_parse_inverts_format_and_format_text_is_idempotent_on_generated_files(tree):
     once = format_spec(tree)
@@ -153,14 +155,12 @@ def test_parse_inverts_format_and_format_text_is_idempotent_on_generated_files(t
     assert format_text(once) == once
 
 
-@settings(max_examples=100, deadline=None)
 @given(patterns())
 def test_parse_inverts_format_on_generated_rules(pattern):
     tree = in_mission(ast.Rule(ast.Ident("r"), pattern))
     assert parse_text(format_spec(tree)) == tree
 
 
-@settings(max_examples=30, deadline=None)
 @given(st.lists(formulas(max_leaves=24), min_size=1, max_size=3))
 def test_parse_inverts_format_on_large_nested_formulas(fs):
     tree = in_mission(*(ast.Rule(ast.Ident(f"r{i}"), ast.Always(f)) for i, f in enumerate(fs)))
@@ -183,7 +183,6 @@ def test_format_spec_and_format_text_are_idempotent_on_the_reference_example():
 _SEPARATORS = st.sampled_from(["\n", ";", " ; ", "\n\n\n", " ;\n\t", "\r\n"])
 
 
-@settings(max_examples=40, deadline=None)
 @given(mission_decls(max_items=5), st.data())
 def test_format_text_ignores_layout(decl, data):
     tree = ast.SpecFile((decl,))
@@ -203,7 +202,6 @@ _COMMENT_TEXT = st.text(
 ).map(lambda s: "#" + s.rstrip())
 
 
-@settings(max_examples=40, deadline=None)
 @given(spec_files(max_declarations=2), st.data())
 def test_format_text_keeps_every_comment_in_order_and_is_idempotent(tree, data):
     lines = format_spec(tree).split("\n")[:-1]
@@ -245,13 +243,13 @@ _TOKENS = st.sampled_from(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@requires("diagnostics")
 @given(st.text(max_size=200))
 def test_random_text_gives_an_ast_or_diagnostics(text):
     parses_or_diagnoses(text)
 
 
-@settings(max_examples=300, deadline=None)
+@requires("ast", "diagnostics")
 @given(st.lists(_TOKENS, max_size=60), st.sampled_from(["", " ", "\n"]))
 def test_random_token_soup_gives_an_ast_or_diagnostics(tokens, glue):
     text = glue.join(tokens)
@@ -260,7 +258,7 @@ def test_random_token_soup_gives_an_ast_or_diagnostics(tokens, glue):
         assert_formats_faithfully(text, tree)
 
 
-@settings(max_examples=200, deadline=None)
+@requires("diagnostics")
 @given(st.binary(max_size=300))
 def test_random_bytes_give_an_ast_or_diagnostics(data):
     parses_or_diagnoses(data.decode("utf-8", errors="replace"))
@@ -291,7 +289,7 @@ def _edited(text: str, at: int, edit: str, char: str) -> str:
     return text[:at] + text[at + 1 : at + 2] + text[at] + text[at + 2 :]
 
 
-@settings(max_examples=100, deadline=None)
+@requires("ast", "diagnostics")
 @given(st.integers(0, len(SMALL)), st.sampled_from(["delete", "insert", "swap"]), _EDIT_CHARS)
 def test_single_character_edits_of_a_valid_spec_give_an_ast_or_diagnostics(at, edit, char):
     text = _edited(SMALL, at, edit, char)
@@ -300,7 +298,7 @@ def test_single_character_edits_of_a_valid_spec_give_an_ast_or_diagnostics(at, e
         assert_formats_faithfully(text, tree)
 
 
-@settings(max_examples=40, deadline=None)
+@requires("ast", "diagnostics")
 @given(st.integers(0, len(EXAMPLE)), st.sampled_from(["delete", "insert", "swap"]), _EDIT_CHARS)
 def test_single_character_edits_of_the_example_give_an_ast_or_diagnostics(at, edit, char):
     parses_or_diagnoses(_edited(EXAMPLE, at, edit, char))

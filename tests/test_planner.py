@@ -4,46 +4,20 @@ keeps its distance, plans the same from observations as from world states."""
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
+from shared import SPECS, ordered_world
 
 from rtaa.model.command import Command
 from rtaa.sim import MissionEnv, OtherVehicles, WorldState
 from rtaa.sim.planner import PLANNERS, RulePlanner
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import (
-    Budget,
-    Checkpoint,
     Goal,
     Mission,
-    RestrictedRegion,
-    Road,
-    StartState,
     Traffic,
 )
-
-SPECS = Path(__file__).resolve().parent.parent / "specs"
-
-
-def small_world(**changes: object) -> Mission:
-    """Four lanes, 500 m: checkpoints on lanes 0 then 3, lanes 1..2 restricted between."""
-    mission = Mission(
-        name="small",
-        road=Road(lanes=4, length=500.0, speed_limit=25.0),
-        start=StartState(lane=1, position=0.0, speed=20.0),
-        goal=Goal(start=430.0, lanes=(2, 3)),
-        traffic=Traffic(vehicles=4),
-        checkpoints=(
-            Checkpoint("A", lane=0, start=100.0, end=140.0),
-            Checkpoint("B", lane=3, start=340.0, end=380.0, deadline=30.0),
-        ),
-        restricted=(RestrictedRegion("R", lanes=(1, 2), start=180.0, end=260.0),),
-        order=("A", "B"),
-        budget=Budget(time=40.0, fuel=0.2),
-    )
-    return dataclasses.replace(mission, **changes)
 
 
 def run(env: MissionEnv, planner: RulePlanner, seed: int) -> tuple[dict, list[WorldState]]:
@@ -70,8 +44,8 @@ def state(**changes: object) -> WorldState:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_rule_planner_completes_a_small_mission_in_traffic(seed: int) -> None:
-    mission = small_world()
+def test_rule_planner_completes_a_small_mission_in_traffic(ordered: Mission, seed: int) -> None:
+    mission = ordered
     info, states = run(MissionEnv(mission=mission), RulePlanner(mission), seed)
     assert info["cause"] == "success"
     assert info["visited"] == ("A", "B")
@@ -88,7 +62,7 @@ def test_rule_planner_completes_the_shipped_adjacent_early_layout() -> None:
 
 
 def test_plans_the_same_from_an_observation_as_from_the_world_state() -> None:
-    mission = small_world(traffic=Traffic(vehicles=5))
+    mission = ordered_world(traffic=Traffic(vehicles=5))
     env = MissionEnv(mission=mission, seed=3, neighbours=5)
     layout = env.observation_type.layout
     by_state, by_obs = RulePlanner(mission), RulePlanner(mission, layout=layout)
@@ -103,25 +77,25 @@ def test_plans_the_same_from_an_observation_as_from_the_world_state() -> None:
             break
 
 
-def test_rejects_planning_from_an_observation_without_a_layout() -> None:
+def test_rejects_planning_from_an_observation_without_a_layout(ordered: Mission) -> None:
     with pytest.raises(ValueError, match="layout"):
-        RulePlanner(small_world()).plan(np.zeros(40))
+        RulePlanner(ordered).plan(np.zeros(40))
 
 
 def test_heads_for_the_next_checkpoint_lane_before_its_range() -> None:
-    command = RulePlanner(small_world(restricted=())).plan(state(x=20.0))
+    command = RulePlanner(ordered_world(restricted=())).plan(state(x=20.0))
     assert command.target_lane == 0
 
 
 def test_leaves_a_restricted_lane_before_its_stretch() -> None:
-    mission = small_world(checkpoints=(), order=(), goal=Goal(430.0))
+    mission = ordered_world(checkpoints=(), order=(), goal=Goal(430.0))
     command = RulePlanner(mission).plan(state(x=130.0))  # R starts 50 m ahead on lanes 1..2
     assert command.target_lane == 0
 
 
 def test_slows_down_before_a_restricted_stretch_when_boxed_in() -> None:
     # Lane 0 is occupied right beside the ego: it cannot leave lane 1 yet.
-    mission = small_world(checkpoints=(), order=(), goal=Goal(430.0))
+    mission = ordered_world(checkpoints=(), order=(), goal=Goal(430.0))
     beside = OtherVehicles.from_rows([(141.0, 0.0, 20.0, 20.0, 0.0, 0)])
     command = RulePlanner(mission).plan(state(x=140.0, others=beside))
     assert command.target_lane == 1
@@ -129,7 +103,7 @@ def test_slows_down_before_a_restricted_stretch_when_boxed_in() -> None:
 
 
 def test_keeps_its_distance_to_a_slow_leader() -> None:
-    mission = small_world(checkpoints=(), order=(), restricted=(), goal=Goal(430.0))
+    mission = ordered_world(checkpoints=(), order=(), restricted=(), goal=Goal(430.0))
     lanes = [(125.0, 4.0, 10.0, 10.0, 0.0, 1), (110.0, 0.0, 10.0, 10.0, 0.0, 0),
              (110.0, 8.0, 10.0, 10.0, 0.0, 2)]
     command = RulePlanner(mission).plan(state(others=OtherVehicles.from_rows(lanes)))
@@ -138,18 +112,18 @@ def test_keeps_its_distance_to_a_slow_leader() -> None:
 
 
 def test_overtakes_a_slow_leader_when_a_neighbour_lane_is_free() -> None:
-    mission = small_world(checkpoints=(), order=(), restricted=(), goal=Goal(430.0))
+    mission = ordered_world(checkpoints=(), order=(), restricted=(), goal=Goal(430.0))
     leader = OtherVehicles.from_rows([(130.0, 4.0, 12.0, 12.0, 0.0, 1)])
     command = RulePlanner(mission).plan(state(others=leader))
     assert command.target_lane in (0, 2)
 
 
 def test_cruises_just_under_the_speed_limit_on_a_free_road() -> None:
-    mission = small_world(checkpoints=(), order=(), restricted=(), goal=Goal(430.0))
+    mission = ordered_world(checkpoints=(), order=(), restricted=(), goal=Goal(430.0))
     planner = RulePlanner(mission)
     command = planner.plan(state(speed=24.0))
     assert command == Command(1, mission.road.speed_limit - planner.settings.speed_margin)
 
 
-def test_rule_planner_is_registered() -> None:
-    assert isinstance(PLANNERS["rule"](small_world()), RulePlanner)
+def test_rule_planner_is_registered(ordered: Mission) -> None:
+    assert isinstance(PLANNERS["rule"](ordered), RulePlanner)

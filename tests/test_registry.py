@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import pytest
+from shared import SPEC_FILES
 
 import rtaa.monitor.baselines
 import rtaa.monitor.orca
@@ -17,8 +17,7 @@ from rtaa.monitor.base import MONITORS, Decision, Monitor, Violation, register_m
 from rtaa.monitor.check import MonitorCheckError, check_monitor
 from rtaa.spec.compile import load_mission
 
-SPECS = sorted((Path(__file__).parent.parent / "specs").glob("*.mission"))
-MISSIONS = {path.stem: load_mission(path) for path in SPECS}
+MISSIONS = {path.stem: load_mission(path) for path in SPEC_FILES}
 # Importing the modules registers their monitors.
 SHIPPED = (rtaa.monitor.baselines, rtaa.monitor.orca, rtaa.monitor.successor)
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import pytest
 
 from rtaa.fallback import FALLBACKS
+from rtaa.fallback.conservative import ConservativeFallback
 from rtaa.monitor.base import MONITORS, registered
+from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.registry import Registry
 
 
@@ -28,7 +30,8 @@ def test_lookup_of_an_unknown_name_lists_what_is_registered():
         things.lookup("c")
 
 
-def test_monitors_and_fallbacks_live_in_registries():
+def test_the_shipped_monitor_and_fallback_names_look_up_their_classes():
     registered()
-    assert isinstance(MONITORS, Registry) and "rtaa" in MONITORS
-    assert isinstance(FALLBACKS, Registry) and "conservative" in FALLBACKS
+    assert MONITORS.lookup("rtaa") is SuccessorSafeMonitor and SuccessorSafeMonitor.name == "rtaa"
+    assert FALLBACKS.lookup("conservative") is ConservativeFallback
+    assert ConservativeFallback.name == "conservative"

@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from shared import ROOT
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -18,7 +19,6 @@ from rtaa.replay import replay
 from rtaa.sim.trace import decode_input, encode_input
 from rtaa.spec.automaton import MissionState
 
-ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "tests" / "data" / "short.mission"
 RUN = ("--faults", "checkpoint_partial", "--monitor", "rtaa", "--fallback", "conservative",
        "--steps", "12", "-q")  # fmt: skip

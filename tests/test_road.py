@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 from highway_env.road.road import Road
+from shared import SPECS
 
 import rtaa.sim.world as world
 from rtaa.sim.runner import Episode, RunSettings
 from rtaa.spec.compile import load_mission
-
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 
 
 def _frames(mission, settings: RunSettings) -> list[np.ndarray]:

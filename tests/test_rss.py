@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 from types import ModuleType
 
 import casadi as ca
 import numpy as np
 import pytest
 from highway_env.vehicle.controller import ControlledVehicle
+from shared import SPECS
 
 from rtaa.model.reachable import TRAFFIC_MODELS
 from rtaa.model.rss import RssParams, ego_response, rss_distance, safe_longitudinal_distance
@@ -26,7 +26,6 @@ from rtaa.model.tracking import TrackingGains
 from rtaa.sim.world import build_road, highway_config, place_ego
 from rtaa.spec.compile import load_mission
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 SITUATIONS = 2_000
 RTOL, ATOL = 1e-12, 1e-12
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import pytest
+from shared import ROOT
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -18,7 +19,6 @@ from rtaa.monitor.base import Decision, Violation
 from rtaa.sim.runner import EpisodeResult, RunSettings
 from rtaa.sim.trace import StepRecord, TraceWriter, without_timings
 
-ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "specs" / "adjacent_early.mission"
 runner = CliRunner()
 

@@ -4,11 +4,11 @@ the observation and the viewer all read the world's one snapshot of the instant.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
+from shared import SPECS
 
 from rtaa.sim.env import MissionEnv, mission_env
 from rtaa.sim.runner import Episode, RunSettings
@@ -16,7 +16,7 @@ from rtaa.spec.compile import load_mission
 
 pytestmark = pytest.mark.sim
 
-SPEC = Path(__file__).resolve().parents[1] / "specs" / "adjacent_early.mission"
+SPEC = SPECS / "adjacent_early.mission"
 
 
 def _counting(monkeypatch: pytest.MonkeyPatch, world: MissionEnv) -> list[int]:

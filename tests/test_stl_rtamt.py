@@ -26,10 +26,10 @@ import logging
 import math
 import random
 from collections import Counter
-from pathlib import Path
 from typing import Any
 
 import pytest
+from shared import SPECS
 
 from rtaa.spec import formula as f
 from rtaa.spec.compile import load_mission
@@ -41,7 +41,6 @@ from rtaa.spec.stl import StlExport, to_stl
 rtamt = pytest.importorskip("rtamt", reason="RTAMT is not installed: pip install 'rtaa[interop]'")
 pytestmark = pytest.mark.interop
 
-SPECS = Path(__file__).resolve().parents[1] / "specs"
 PATTERNS = ("always", "never", "eventually", "eventually within", "before", "whenever")
 FORMULAS, TRACES = 40, 30  # per pattern: 40 formulas × 30 traces = 1,200 traces
 FREQUENCIES = (15.0, 10.0, 4.0, 7.5)
