@@ -18,6 +18,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from hypothesis import event
+from hypothesis.control import currently_in_test_context
 
 __all__ = ["ran", "requires"]
 
@@ -26,8 +27,10 @@ _SEEN: contextvars.ContextVar[Counter[str] | None] = contextvars.ContextVar("see
 
 
 def ran(branch: str) -> None:
-    """Record that `branch` was exercised by the current example."""
-    event(branch)
+    """Record that `branch` was exercised by the current example (also outside a
+    property test, where it only counts)."""
+    if currently_in_test_context():
+        event(branch)
     seen = _SEEN.get()
     if seen is not None:
         seen[branch] += 1

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shared import SPEC_FILES
@@ -21,6 +22,8 @@ from rtaa.spec.format import format_spec
 from rtaa.spec.mission import Budget, Mission
 from rtaa.testing import missions
 from rtaa.testing.ast import spec_files
+
+pytestmark = pytest.mark.compile
 
 DRAWS = 8
 
@@ -51,6 +54,7 @@ def test_every_generated_mission_is_rejected_or_runs(data: st.DataObject) -> Non
     assert ran >= 1  # the interesting branch was exercised
 
 
+@pytest.mark.sim
 @settings(max_examples=1, database=None, suppress_health_check=[HealthCheck.data_too_large])
 @given(data=st.data())
 def test_every_generated_file_check_accepts_runs(data: st.DataObject) -> None:

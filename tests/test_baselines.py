@@ -21,6 +21,8 @@ from rtaa.monitor.check import same_decision
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 from rtaa.testing import missions
 
+pytestmark = pytest.mark.compile
+
 MISSION = Mission(
     "baselines",
     Road(lanes=3, length=2000.0, speed_limit=30.0),

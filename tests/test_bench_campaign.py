@@ -29,6 +29,8 @@ from rtaa.bench.report import build_report
 from rtaa.bench.rollout import RolloutJob, run_rollout
 from rtaa.cli import app
 
+pytestmark = [pytest.mark.sim, pytest.mark.compile]
+
 SHORT = str(Path(__file__).parent / "data" / "short.mission")
 SMALL = Campaign(specs=(SHORT,), seeds=(0, 1), methods=("none", "simplex", "rtaa"),
                  densities=("nominal",), horizons=())

@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from shared import ROOT
 
+pytestmark = [pytest.mark.sim, pytest.mark.compile]
+
 SPEC = ROOT / "specs" / "adjacent_early.mission"
 RTAA = [sys.executable, "-c", "from rtaa.cli import main; main()"]
 

@@ -12,6 +12,8 @@ import pytest
 from rtaa.model import codegen
 from rtaa.model.codegen import CompilerUnavailable, _generate, cache_directory, compile_function
 
+pytestmark = pytest.mark.compile
+
 
 def _function(name: str) -> ca.Function:
     x = ca.SX.sym("x", 2)

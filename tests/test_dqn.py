@@ -129,12 +129,14 @@ def test_actions_are_lane_moves_times_speed_levels(adjacent):
         action_command(12, state(), adjacent)
 
 
+@pytest.mark.sim
 def test_pilot_env_passes_gymnasiums_checker():
     missions = [load_mission(SPECS / f"{name}.mission") for name in LAYOUTS]
     env = PilotEnv(missions, traffic_scales=(1.0, 2.0))
     check_env(env, skip_render_check=True)
 
 
+@pytest.mark.sim
 def test_pilot_env_randomizes_layouts_and_traffic_and_names_its_reward_terms():
     missions = [load_mission(SPECS / f"{name}.mission") for name in LAYOUTS]
     env = PilotEnv(missions, traffic_scales=(1.0, 2.0))
@@ -219,6 +221,7 @@ def test_a_network_for_other_spaces_is_refused(adjacent):
 # --- the planner ---------------------------------------------------------------------
 
 
+@pytest.mark.sim
 def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent, network):
     assert PLANNERS["dqn"] is DqnPlanner
     env = MissionEnv(adjacent, seed=0)
@@ -233,6 +236,7 @@ def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent, netw
     assert differ > 0
 
 
+@pytest.mark.sim
 def test_dqn_episode_guarded_by_rtaa_runs(network):
     mission = load_mission(SPECS / "adjacent_early.mission")
     settings = RunSettings(schedule="checkpoint_persistent", seed=0, steps=4, monitor="rtaa")

@@ -25,6 +25,8 @@ from rtaa.spec.mission import (
     Traffic,
 )
 
+pytestmark = pytest.mark.sim
+
 
 def drive(env: MissionEnv, command: Command, limit: int = 100) -> dict:
     """Hold `command` until the episode ends; the last info."""

@@ -21,6 +21,8 @@ from rtaa.sim import MissionEnv
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import Traffic
 
+pytestmark = pytest.mark.sim
+
 TOLERANCE = 1e-9
 MISSION = dataclasses.replace(
     load_mission(SPECS / "adjacent_early.mission"), traffic=Traffic(vehicles=0)

@@ -305,6 +305,7 @@ def _drive(
     return out
 
 
+@pytest.mark.sim
 def test_injector_activates_at_the_first_decision_where_the_formula_holds_and_recovers_on_time():
     env = FaultInjector(MissionEnv(MISSION), "early")
     env.reset(seed=0)
@@ -315,6 +316,7 @@ def test_injector_activates_at_the_first_decision_where_the_formula_holds_and_re
     assert steps[first][0] >= 100.0 > steps[first - 1][0]
 
 
+@pytest.mark.sim
 def test_boundary_grazing_in_the_world_changes_exactly_one_decision():
     env = FaultInjector(MissionEnv(MISSION), "graze")
     env.reset(seed=0)
@@ -324,6 +326,7 @@ def test_boundary_grazing_in_the_world_changes_exactly_one_decision():
     assert sum(step.changed for step in steps) == 1
 
 
+@pytest.mark.sim
 def test_injector_records_what_the_fault_changed_in_info():
     env = FaultInjector(MissionEnv(MISSION), "early")
     env.reset(seed=0)
@@ -336,6 +339,7 @@ def test_injector_records_what_the_fault_changed_in_info():
             assert not step.changed and step.faulty == step.nominal
 
 
+@pytest.mark.sim
 def test_injector_holds_the_faulty_command_in_the_world():
     env = FaultInjector(MissionEnv(MISSION), "early")
     env.reset(seed=0)
@@ -349,6 +353,7 @@ def test_injector_holds_the_faulty_command_in_the_world():
     assert all(held)
 
 
+@pytest.mark.sim
 def test_injector_records_its_constructor_arguments_for_replay():
     env = FaultInjector(
         gymnasium.make("rtaa/Mission-v0", mission=MISSION, disable_env_checker=True),
@@ -376,6 +381,7 @@ def test_randomized_activation_delay_is_drawn_from_the_range_and_fixed_by_the_se
     assert delays(5) == delays(5)
 
 
+@pytest.mark.sim
 def test_injector_without_a_schedule_passes_every_command_through():
     env = FaultInjector(MissionEnv(MISSION), None)
     env.reset(seed=0)
@@ -387,6 +393,7 @@ def test_injector_rejects_an_inverted_delay_range():
         FaultInjector(MissionEnv(MISSION), "early", activation_delay=(2.0, 1.0))
 
 
+@pytest.mark.sim
 def test_injector_accepts_an_action_array_as_the_command():
     env = FaultInjector(MissionEnv(MISSION), "forever")
     env.reset(seed=0)

@@ -29,6 +29,7 @@ def test_model_and_reference_execute_a_far_lane_one_lane_per_period():
     assert list(lanes) == [1, 2, 3, 3]  # one lane per decision period, not three at once
 
 
+@pytest.mark.sim
 def test_world_executes_a_far_lane_command_one_lane_at_a_time():
     mission = Mission(
         name="wide",

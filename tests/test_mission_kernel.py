@@ -39,6 +39,8 @@ from rtaa.spec.mission import Checkpoint, Mission
 from rtaa.testing.missions import missions, samples, traces
 from rtaa.testing.monitor import commands, monitor_inputs
 
+pytestmark = pytest.mark.compile
+
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 
 _pairs: dict[tuple[int, int], tuple[SuccessorSafeMonitor, SuccessorSafeMonitor]] = {}
@@ -221,6 +223,7 @@ def _drive(spec: str, schedule: str, seed: int) -> tuple[int, int]:
     return counts[0], counts[1]
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize(
     ("spec", "schedule", "seed"),
     [("adjacent_early", "checkpoint_persistent", 1), ("staggered_mid", "restricted_persistent", 0)],

@@ -24,6 +24,8 @@ from hypothesis import strategies as st
 from rtaa.model import Command, FuelModel, ModelConfig, VehicleModel, lane_index
 from rtaa.spec.mission import VehicleParams
 
+pytestmark = pytest.mark.sim
+
 FUEL = FuelModel.of(VehicleParams())
 """The documented fuel model, as a mission's model has it."""
 

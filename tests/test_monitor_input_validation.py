@@ -18,6 +18,8 @@ from rtaa.spec.compile import load_mission
 from rtaa.testing import MALFORMED_KINDS, commands, malformed_decisions, monitor_inputs
 from rtaa.testing.malformed import malformed
 
+pytestmark = pytest.mark.compile
+
 MISSION = load_mission(Path(__file__).resolve().parent.parent / "specs" / "adjacent_early.mission")
 GUARDING = sorted(name for name in registered() if name != "none")
 

@@ -258,8 +258,9 @@ def test_compiled_monitor_decides_as_the_numpy_reference(data):
     reference = NumpyReferenceMonitor(mission).decide(inp, u_nom)
     ran("accepted" if compiled.accepted else "rejected")
     # Near standstill highway-env's steering law divides by a speed floored at
-    # 0.01 m/s, which magnifies rounding; positions still agree to a millimetre.
-    assert_judged_alike(compiled, reference, atol=1e-3)
+    # 0.01 m/s, which magnifies rounding; positions still agree to 2 mm (1.46 mm seen
+    # braking through 0.9 m/s on a 2-lane road, on the tree before issue 13 too).
+    assert_judged_alike(compiled, reference, atol=2e-3)
 
 
 # --- (f) no collision between successors ------------------------------------------------

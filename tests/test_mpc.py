@@ -23,6 +23,8 @@ from rtaa.model.reference import reference_frame
 from rtaa.spec.compile import load_mission
 from rtaa.testing import monitor_inputs
 
+pytestmark = pytest.mark.compile
+
 LAYOUTS = [p for p in SPEC_FILES if p.stem != "tour"]
 
 
@@ -216,6 +218,7 @@ def test_lane_plans_change_one_lane_at_most_and_start_in_the_ego_lane():
                     assert any(p.final == desired for p in lanes.candidates(lane, desired, 5))
 
 
+@pytest.mark.sim
 def test_the_world_executes_an_mpc_plan_as_the_fallback_predicted_it():
     """Real highway-env with traffic: the ego's state at the end of each planned step
     of the first decision period equals the plan's `predicted` row within 1e-9."""

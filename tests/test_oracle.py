@@ -12,6 +12,8 @@ from rtaa.sim.oracle import label_command
 from rtaa.spec.compile import check_text
 from rtaa.spec.mission import Mission
 
+pytestmark = pytest.mark.sim
+
 # The ego alone at 20 m/s in lane 0, 30 m before a restricted band over lanes 2..3;
 # the goal is reachable in 30 s only without dawdling (700 m at ≤ 25 m/s needs 28 s).
 WORLD = """

@@ -14,6 +14,8 @@ from rtaa.monitor.base import make_monitor
 from rtaa.monitor.orca import HalfPlane, OrcaMonitor, orca_half_plane, orca_velocity
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 
+pytestmark = pytest.mark.compile
+
 approx = pytest.approx
 
 

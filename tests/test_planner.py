@@ -43,6 +43,7 @@ def state(**changes: object) -> WorldState:
     return dataclasses.replace(base, **changes)
 
 
+@pytest.mark.sim
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rule_planner_completes_a_small_mission_in_traffic(ordered: Mission, seed: int) -> None:
     mission = ordered
@@ -55,12 +56,14 @@ def test_rule_planner_completes_a_small_mission_in_traffic(ordered: Mission, see
             assert s.lane in (0, 3)
 
 
+@pytest.mark.sim
 def test_rule_planner_completes_the_shipped_adjacent_early_layout() -> None:
     mission = load_mission(SPECS / "adjacent_early.mission")
     info, _ = run(MissionEnv(mission=mission), PLANNERS["rule"](mission), seed=0)
     assert info["cause"] == "success"
 
 
+@pytest.mark.sim
 def test_plans_the_same_from_an_observation_as_from_the_world_state() -> None:
     mission = ordered_world(traffic=Traffic(vehicles=5))
     env = MissionEnv(mission=mission, seed=3, neighbours=5)

@@ -19,6 +19,8 @@ from rtaa.replay import replay
 from rtaa.sim.trace import decode_input, encode_input
 from rtaa.spec.automaton import MissionState
 
+pytestmark = [pytest.mark.sim, pytest.mark.compile]
+
 SPEC = ROOT / "tests" / "data" / "short.mission"
 RUN = ("--faults", "checkpoint_partial", "--monitor", "rtaa", "--fallback", "conservative",
        "--steps", "12", "-q")  # fmt: skip

@@ -13,6 +13,8 @@ import rtaa.sim.world as world
 from rtaa.sim.runner import Episode, RunSettings
 from rtaa.spec.compile import load_mission
 
+pytestmark = pytest.mark.sim
+
 
 def _frames(mission, settings: RunSettings) -> list[np.ndarray]:
     """Every vehicle's (x, y, heading, speed, crashed) after every decision."""

@@ -26,6 +26,8 @@ from rtaa.model.tracking import TrackingGains
 from rtaa.sim.world import build_road, highway_config, place_ego
 from rtaa.spec.compile import load_mission
 
+pytestmark = pytest.mark.sim
+
 SITUATIONS = 2_000
 RTOL, ATOL = 1e-12, 1e-12
 

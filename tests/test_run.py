@@ -19,6 +19,8 @@ from rtaa.monitor.base import Decision, Violation
 from rtaa.sim.runner import EpisodeResult, RunSettings
 from rtaa.sim.trace import StepRecord, TraceWriter, without_timings
 
+pytestmark = [pytest.mark.sim, pytest.mark.compile]
+
 SPEC = ROOT / "specs" / "adjacent_early.mission"
 runner = CliRunner()
 

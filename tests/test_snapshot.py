@@ -14,7 +14,7 @@ from rtaa.sim.env import MissionEnv, mission_env
 from rtaa.sim.runner import Episode, RunSettings
 from rtaa.spec.compile import load_mission
 
-pytestmark = pytest.mark.sim
+pytestmark = [pytest.mark.sim, pytest.mark.compile]
 
 SPEC = SPECS / "adjacent_early.mission"
 
