@@ -39,6 +39,7 @@ def _runs(mission: Mission, monitors: tuple[str, ...] = ("none", "rtaa")) -> Non
         assert 1 <= len(result.records) <= 3
 
 
+@pytest.mark.sim
 @settings(max_examples=1, database=None, suppress_health_check=[HealthCheck.data_too_large])
 @given(data=st.data())
 def test_every_generated_mission_is_rejected_or_runs(data: st.DataObject) -> None:

@@ -51,8 +51,13 @@ def _call(function, *args) -> np.ndarray:
 # --- CasADi against the numpy reference -------------------------------------
 
 
+@requires("lane off the road", "speed beyond the limit")
 @given(state=states, command=commands)
 def test_casadi_step_agrees_with_numpy_reference_to_1e9(state, command):
+    if not 0 <= command[0] <= 3:
+        ran("lane off the road")
+    if command[1] > MODEL.config.bicycle.max_speed:
+        ran("speed beyond the limit")
     casadi_next = np.array(MODEL.step(state, command)).ravel()
     numpy_next = reference_step(state, command, MODEL.config)[0]
     np.testing.assert_allclose(casadi_next, numpy_next, rtol=0, atol=1e-9)

@@ -73,8 +73,8 @@ def test_decide_none_rejects_in_every_monitor() -> None:
 @settings(max_examples=20)
 @given(case=malformed_decisions(MISSION))
 def test_no_assurance_accepts_anything_without_raising(case) -> None:
-    inp, u, _ = case
-    make_monitor("none", MISSION).decide(inp, u)
+    inp, u, kind = case
+    assert make_monitor("none", MISSION).decide(inp, u).accepted, kind
 
 
 def test_commands_one_past_the_last_lane_are_malformed() -> None:

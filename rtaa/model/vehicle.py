@@ -76,7 +76,7 @@ class ModelConfig:
     fuel model, the fuel state is held."""
     lanes: int | None = None
     """Lanes of the road. When set, each decision period first limits the command's
-    lane as the world does (`rtaa.model.command.executable_lane`: at most one lane
+    lane as the world does (`rtaa.model.lanes.executable_lane`: at most one lane
     from the lane the period starts in); None: the command's lane as given, as a
     bare highway-env `ControlledVehicle` takes it."""
 
