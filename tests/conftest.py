@@ -4,7 +4,12 @@ build (`shared` has the same worlds as plain functions, and the repository's pat
 Hypothesis profiles, chosen by ``RTAA_HYPOTHESIS_PROFILE`` (default ``dev``):
 
 - ``dev``: few examples per property, for the inner loop (``pytest``);
-- ``ci``: more examples, what ``make test`` and ``.ci/run`` use.
+- ``ci``: more examples, what ``make test`` and ``.ci/run`` use;
+- ``explore``: new random examples on every run, many of them, to look for bugs.
+
+``dev`` and ``ci`` are derandomized: each run tries the same examples, so a property
+test's required branches (`branches.requires`) either ran or did not, never by luck,
+and a failure is reproducible; ``explore`` finds new ones.
 
 A test keeps its own ``max_examples`` only when one example is far more expensive
 than usual (a whole episode, a highway-env run): it then runs that many under
@@ -26,11 +31,15 @@ PROFILE_VARIABLE = "RTAA_HYPOTHESIS_PROFILE"
 """The environment variable naming the hypothesis profile."""
 
 settings.register_profile(
-    "dev", max_examples=30, deadline=None, print_blob=True,
+    "dev", max_examples=30, derandomize=True, deadline=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.register_profile(
-    "ci", max_examples=100, deadline=None, print_blob=True,
+    "ci", max_examples=100, derandomize=True, deadline=None, print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile(
+    "explore", max_examples=200, deadline=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile(os.environ.get(PROFILE_VARIABLE, "dev"))
