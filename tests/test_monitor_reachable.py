@@ -33,6 +33,8 @@ from rtaa.sim.env import MissionEnv
 from rtaa.sim.world import ROAD_NODES
 from rtaa.spec.compile import load_mission
 
+pytestmark = pytest.mark.sim
+
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 
 
@@ -111,7 +113,6 @@ def test_unknown_traffic_model_names_the_known_ones():
         traffic_bounds("aggressive")
 
 
-@pytest.mark.sim
 def test_highway_env_traffic_stays_inside_its_reachable_sets_for_eight_periods():
     """Real IDM/MOBIL vehicles of a shipped world, watched for H = 8 decisions from
     several instants: every non-crashed vehicle's position and speed stay in the box."""
@@ -350,7 +351,6 @@ def _outside(vehicles: list[Watched]) -> str:
 SIZES = [ROLLOUTS, pytest.param(SLOW_ROLLOUTS, marks=pytest.mark.slow)]
 
 
-@pytest.mark.sim
 @pytest.mark.parametrize("rollouts", SIZES)
 def test_lane_keeping_traffic_stays_inside_its_rss_sets_over_the_committed_period(rollouts):
     """Assumption 1 for every vehicle that keeps its lane: braking ≤ 6 m/s² (IDM's
@@ -393,7 +393,6 @@ def test_only_a_lane_changer_leaves_its_lateral_position_during_the_committed_pe
     assert sum(w.lane_change == "completing" and w.lateral > 1.0 for w in sample) > 0
 
 
-@pytest.mark.sim
 def test_a_vehicle_changing_lanes_at_mobils_fastest_stays_inside_its_rss_sets():
     """MOBIL's fastest lane change, braked at IDM's limit: a vehicle at the speed limit
     20 m behind one at 40 % of it, MOBIL's timer due, the lanes beside it free (the
