@@ -6,7 +6,7 @@ import dataclasses
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 import rtaa.monitor.orca
@@ -20,6 +20,8 @@ from rtaa.monitor.baselines import SimplexMonitor, SimplexThresholds, platform_m
 from rtaa.monitor.check import same_decision
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 from rtaa.testing import missions
+
+pytestmark = pytest.mark.compile
 
 MISSION = Mission(
     "baselines",
@@ -209,7 +211,6 @@ def _episodes_differing_only_in_progress(draw: st.DrawFn):
 
 
 @pytest.mark.parametrize("name", ["none", "simplex", "orca", "platform-only"])
-@settings(max_examples=40, deadline=None)
 @given(case=_episodes_differing_only_in_progress())
 def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, case):
     mission, first, second = case
@@ -221,7 +222,6 @@ def test_platform_baseline_decides_the_same_whatever_the_mission_progress(name, 
         assert same_decision(a, b), f"{a.reason} → {a.replacement} vs {b.reason} → {b.replacement}"
 
 
-@settings(max_examples=40, deadline=None)
 @given(case=_episodes_differing_only_in_progress())
 def test_no_assurance_never_rejects(case):
     mission, episode, _ = case

@@ -7,11 +7,11 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from shared import ROOT, SPECS
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -38,8 +38,6 @@ from rtaa.sim.policy import (
 from rtaa.sim.runner import Episode, RunSettings
 from rtaa.spec.compile import load_mission
 
-ROOT = Path(__file__).resolve().parent.parent
-SPECS = ROOT / "specs"
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 SHIPPED = ROOT / "rtaa" / "sim" / "data" / "dqn.npz"
 PARTIAL = ROOT / "tests" / "data" / "dqn_partial.npz"
@@ -51,6 +49,7 @@ FIXTURE = ROOT / "tests" / "data" / "dqn_observations.npz"
 shipped = pytest.mark.skipif(
     not SHIPPED.exists(), reason="no trained DQN is shipped in this tree (rtaa/sim/data/dqn.npz)"
 )
+
 runner = CliRunner()
 
 
@@ -131,12 +130,14 @@ def test_actions_are_lane_moves_times_speed_levels(adjacent):
         action_command(12, state(), adjacent)
 
 
+@pytest.mark.sim
 def test_pilot_env_passes_gymnasiums_checker():
     missions = [load_mission(SPECS / f"{name}.mission") for name in LAYOUTS]
     env = PilotEnv(missions, traffic_scales=(1.0, 2.0))
     check_env(env, skip_render_check=True)
 
 
+@pytest.mark.sim
 def test_pilot_env_randomizes_layouts_and_traffic_and_names_its_reward_terms():
     missions = [load_mission(SPECS / f"{name}.mission") for name in LAYOUTS]
     env = PilotEnv(missions, traffic_scales=(1.0, 2.0))
@@ -227,6 +228,7 @@ def test_a_network_for_other_spaces_is_refused(adjacent):
 # --- the planner ---------------------------------------------------------------------
 
 
+@pytest.mark.sim
 def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent, network):
     assert PLANNERS["dqn"] is DqnPlanner
     env = MissionEnv(adjacent, seed=0)
@@ -241,6 +243,7 @@ def test_dqn_is_a_registered_planner_that_is_not_the_rule_planner(adjacent, netw
     assert differ > 0
 
 
+@pytest.mark.sim
 def test_dqn_episode_guarded_by_rtaa_runs(network):
     mission = load_mission(SPECS / "adjacent_early.mission")
     settings = RunSettings(schedule="checkpoint_persistent", seed=0, steps=4, monitor="rtaa")

@@ -7,7 +7,9 @@ import pytest
 
 from rtaa.errors import RegistrationError, UnknownName
 from rtaa.fallback import FALLBACKS
+from rtaa.fallback.conservative import ConservativeFallback
 from rtaa.monitor.base import MONITORS, registered
+from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.registry import Registry
 from rtaa.sim.dqn import DqnPlanner
 from rtaa.sim.fault_models import FAULT_MODELS, Traversal
@@ -49,3 +51,10 @@ def test_monitors_fallbacks_planners_and_fault_models_live_in_registries():
     for registry in (MONITORS, FALLBACKS, PLANNERS, FAULT_MODELS):
         with pytest.raises(UnknownName, match=f"no {registry.kind} named 'nope'"):
             registry.lookup("nope")
+
+
+def test_the_shipped_monitor_and_fallback_names_look_up_their_classes():
+    registered()
+    assert MONITORS.lookup("rtaa") is SuccessorSafeMonitor and SuccessorSafeMonitor.name == "rtaa"
+    assert FALLBACKS.lookup("conservative") is ConservativeFallback
+    assert ConservativeFallback.name == "conservative"

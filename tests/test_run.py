@@ -10,6 +10,7 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import pytest
+from shared import ROOT
 from typer.testing import CliRunner
 
 from rtaa.cli import app
@@ -21,7 +22,8 @@ from rtaa.sim.runner import EpisodeResult, RunSettings
 from rtaa.sim.trace import StepRecord, TraceWriter, without_timings
 from rtaa.spec.compile import check_file
 
-ROOT = Path(__file__).resolve().parent.parent
+pytestmark = [pytest.mark.sim, pytest.mark.compile]
+
 SPEC = ROOT / "specs" / "adjacent_early.mission"
 runner = CliRunner()
 

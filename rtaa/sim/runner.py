@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -24,11 +24,10 @@ from rtaa.errors import ConfigError
 from rtaa.fallback import FALLBACKS, Fallback, make_fallback
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import ReachableSets, traffic_bounds
-from rtaa.model.state import MonitorInput
 from rtaa.monitor.admissible import platform_values
 from rtaa.monitor.base import MONITORS, Monitor, monitor_for, registered
 from rtaa.outputs import SEED_RANGE
-from rtaa.sim.env import MissionEnv
+from rtaa.sim.env import MissionEnv, mission_env
 from rtaa.sim.faults import FaultInjector, FaultStep
 from rtaa.sim.planner import PLANNERS, Planner
 from rtaa.sim.trace import StepRecord
@@ -50,10 +49,6 @@ DEFAULT_STEPS = 60
 limit comes from its mission (`rtaa.sim.world.default_decisions`)."""
 
 
-def _world_state(env: gymnasium.Env[Any, Any]) -> MonitorInput:
-    # `env.unwrapped` is typed as a plain Env; its `MissionEnv.world_state` returns
-    # a `MonitorInput` (`rtaa.sim.state.WorldState` is that type).
-    return cast(MonitorInput, env.unwrapped.world_state())  # type: ignore[attr-defined]
 
 
 class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
@@ -70,6 +65,8 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
             self, monitor=loop.monitor.name, fallback=loop.fallback.name
         )
         gymnasium.ActionWrapper.__init__(self, env)
+        self.world = mission_env(env)
+        """The world whose commands are judged."""
         self.loop = loop
         """The monitor and fallback, composed."""
         self.on_decision = on_decision
@@ -92,8 +89,8 @@ class MonitorShield(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorAr
     def action(self, action: Any) -> Command | CommandPlan:
         """What the loop lets run: the command, a replacement, a verified fallback
         plan or the emergency law's command."""
-        command = self.env.unwrapped.action_type.to_command(action)  # type: ignore[attr-defined]
-        self.last = self.loop.step(_world_state(self.env), command)
+        command = self.world.action_type.to_command(action)
+        self.last = self.loop.step(self.world.decision_state(), command)
         if self.on_decision is not None:
             self.on_decision(command, self.last)
         return self.last.executed
@@ -297,9 +294,8 @@ class Episode:
         return EpisodeResult(tuple(records), cause)
 
     def _step(self, step: int) -> StepRecord:
-        raw = self.world.world_state()
-        nominal = self.planner.plan(raw)
-        state: MonitorInput = raw  # `WorldState` is the monitor's input type
+        state = self.world.decision_state()  # the one snapshot of this decision
+        nominal = self.planner.plan(state)
         margins = platform_values(
             self.mission, state.x, state.y, state.speed, state.target_lane,
             ReachableSets.exact(state.others),
