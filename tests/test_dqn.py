@@ -40,15 +40,9 @@ from rtaa.spec.compile import load_mission
 
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 SHIPPED = ROOT / "rtaa" / "sim" / "data" / "dqn.npz"
-PARTIAL = ROOT / "tests" / "data" / "dqn_partial.npz"
-"""Where bench/train_dqn.py's network is kept when it is not shipped (a training run that
-did not reach a competent driver): the forward pass is still tested on it."""
-NETWORK = SHIPPED if SHIPPED.exists() else PARTIAL
-"""The network the fixture was recorded with."""
+NETWORK = SHIPPED
+"""The network the fixture was recorded with (bench/train_dqn.py exports both)."""
 FIXTURE = ROOT / "tests" / "data" / "dqn_observations.npz"
-shipped = pytest.mark.skipif(
-    not SHIPPED.exists(), reason="no trained DQN is shipped in this tree (rtaa/sim/data/dqn.npz)"
-)
 
 runner = CliRunner()
 
@@ -167,7 +161,6 @@ def network():
     return QNetwork.load(NETWORK)
 
 
-@shipped
 def test_shipped_network_is_small_float32_and_loads_without_pickle():
     assert SHIPPED.stat().st_size <= MAX_FILE_BYTES
     with np.load(SHIPPED, allow_pickle=False) as data:
@@ -287,7 +280,7 @@ def test_cli_help_warns_that_a_policy_runs_code():
     assert "--trust" in result.output and "arbitrary code" in " ".join(result.output.split())
 
 
-@shipped
+@pytest.mark.sim
 def test_cli_runs_the_dqn_guarded_by_rtaa():
     result = runner.invoke(app, ["run", str(SPECS / "adjacent_early.mission"), "--planner", "dqn",
                                  "--faults", "checkpoint_persistent", "--monitor", "rtaa",

@@ -47,6 +47,8 @@ from rtaa.sim.trace import encode_input
 from rtaa.spec.compile import load_mission
 from rtaa.spec.mission import MAX_FALLBACK_DEADLINE, Traffic
 
+pytestmark = pytest.mark.sim  # replays guarded highway-env episodes
+
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 FIXTURE = Path(__file__).resolve().parent / "data" / "kernel_decisions.json.gz"
 REFERENCE = "f79b2aa"
