@@ -17,7 +17,7 @@ from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import make_monitor
 from rtaa.monitor.baselines import SimplexMonitor, SimplexThresholds, platform_margins
-from rtaa.monitor.check import same_decision
+from rtaa.monitor.monitor_checker import same_decision
 from rtaa.spec.mission import Goal, Mission, PlatformLimits, Road, StartState
 from rtaa.testing import missions
 

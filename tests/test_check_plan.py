@@ -20,7 +20,7 @@ from twins import assert_judged_alike
 
 from rtaa.model.command import Command, CommandPlan
 from rtaa.monitor.base import Decision, make_monitor
-from rtaa.monitor.check import same_decision
+from rtaa.monitor.monitor_checker import same_decision
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import PlatformOnlyMonitor, SuccessorSafeMonitor
 from rtaa.spec.compile import load_mission

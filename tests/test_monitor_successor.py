@@ -15,7 +15,7 @@ from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.reference import reference_frame, reference_successors
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, make_monitor
-from rtaa.monitor.check import check_monitor
+from rtaa.monitor.monitor_checker import check_monitor
 from rtaa.monitor.numpy_reference import NumpyReferenceMonitor
 from rtaa.monitor.successor import (
     CurrentStateMonitor,

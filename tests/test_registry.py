@@ -15,7 +15,7 @@ from rtaa.errors import MonitorCheckError
 from rtaa.model.command import Command
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import MONITORS, Decision, Monitor, Violation, register_monitor
-from rtaa.monitor.check import check_monitor
+from rtaa.monitor.monitor_checker import check_monitor
 from rtaa.spec.compile import load_mission
 
 MISSIONS = {path.stem: load_mission(path) for path in SPEC_FILES}

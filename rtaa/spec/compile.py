@@ -17,16 +17,16 @@ from pathlib import Path
 from rtaa.errors import SpecError, did_you_mean
 from rtaa.spec import ast
 from rtaa.spec import mission as m
-from rtaa.spec.check import STRETCH, Checker, define_once, read_block
 from rtaa.spec.diagnostics import Diagnostic
 from rtaa.spec.feasibility import analyse
-from rtaa.spec.formulas import FormulaCompiler
+from rtaa.spec.formula_compiler import FormulaCompiler
 from rtaa.spec.frames import schedules_on_frames
 from rtaa.spec.limits import count_findings
 from rtaa.spec.parser import MAX_FILE_BYTES, parse_text, read_source
 from rtaa.spec.runnable import fault_spans
 from rtaa.spec.schedules import ScheduleCompiler
 from rtaa.spec.schema import CHECKPOINT, FALLBACK, FALLBACK_KINDS, RESTRICTED, SECTIONS
+from rtaa.spec.semantics import STRETCH, Checker, define_once, read_block
 
 __all__ = ["CheckResult", "check_file", "check_text", "compile_ast", "load_mission"]
 

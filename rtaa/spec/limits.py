@@ -5,7 +5,7 @@ analyses, and nothing `rtaa run` builds from an accepted spec, can grow past
 these: a road of at most `LIMITS["road", "lanes"]` lanes, a horizon of at most
 20 decisions, and so on. Each range is generous for a highway mission and
 written in SI; `docs/language.md` lists them. `out_of_range` is called by
-`rtaa.spec.check.read_block` for every setting it reads; `frame_findings`
+`rtaa.spec.semantics.read_block` for every setting it reads; `frame_findings`
 checks, once the simulation frequency is known, that every period is a whole
 number of frames (the world holds commands for whole frames).
 """

@@ -12,9 +12,9 @@ import math
 from rtaa.errors import did_you_mean
 from rtaa.spec import ast
 from rtaa.spec import mission as m
-from rtaa.spec.check import ACTIVE, Checker, define_once, read_block
-from rtaa.spec.formulas import FormulaCompiler
+from rtaa.spec.formula_compiler import FormulaCompiler
 from rtaa.spec.schema import FAULT
+from rtaa.spec.semantics import ACTIVE, Checker, define_once, read_block
 
 __all__ = ["ScheduleCompiler"]
 

@@ -1,13 +1,13 @@
 """What each block of the mission language allows: its settings and their kinds.
 
-`rtaa.spec.check.read_block` reads a block against one of these tables, so a
+`rtaa.spec.semantics.read_block` reads a block against one of these tables, so a
 setting that is not listed is an ``E-UNKNOWN`` diagnostic with a hint, and a
 required one that is missing an ``E-MISSING``.
 """
 
 from __future__ import annotations
 
-from rtaa.spec.check import ACTIVE, COUNT, DURATION, LANE, LANES, NAME, STRETCH, TEXT, Field
+from rtaa.spec.semantics import ACTIVE, COUNT, DURATION, LANE, LANES, NAME, STRETCH, TEXT, Field
 
 __all__ = ["CHECKPOINT", "FALLBACK", "FALLBACK_KINDS", "FAULT", "RESTRICTED", "SECTIONS"]
 

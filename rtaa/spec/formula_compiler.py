@@ -11,7 +11,7 @@ from rtaa.errors import did_you_mean
 from rtaa.spec import ast
 from rtaa.spec import formula as f
 from rtaa.spec import mission as m
-from rtaa.spec.check import Checker
+from rtaa.spec.semantics import Checker
 
 __all__ = ["GOAL", "FormulaCompiler"]
 
