@@ -165,6 +165,30 @@ def test_a_killed_campaign_resumes_with_every_rollout_once(serial: Path, tmp_pat
     assert (tmp_path / "baseline.md").exists() and (tmp_path / "baseline.png").exists()
 
 
+@pytest.mark.sim
+def test_a_terminated_campaign_stops_its_workers_and_says_how_to_resume(tmp_path: Path) -> None:
+    command = [sys.executable, "-m", "rtaa.cli", "bench", *SMALL_ARGS, "--executor", "process",
+               "-j", "2", "-q", "--out", str(tmp_path)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    path = tmp_path / ROLLOUTS
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if path.exists() and path.read_bytes().count(b"\n") >= 2:
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, "the campaign ended before it could be terminated"
+    workers = [int(p) for p in subprocess.run(["pgrep", "-P", str(process.pid)],
+                                              capture_output=True, text=True).stdout.split()]
+    assert workers, "the process executor started no worker"
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130 and b"rerun the same command to continue" in stderr
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{w}").exists() for w in workers), "a worker outlived the run"
+
+
 def test_a_results_directory_of_other_settings_is_refused(serial: Path, tmp_path: Path) -> None:
     (tmp_path / "campaign.json").write_text((serial / "campaign.json").read_text())
     other = Campaign(specs=SMALL.specs, seeds=(0,), methods=("none",), densities=("nominal",),

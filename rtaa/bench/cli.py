@@ -10,6 +10,7 @@ reports with its exit code (`rtaa.cli.EXIT_CODES`).
 from __future__ import annotations
 
 import os
+import signal
 import time
 from collections import Counter
 from pathlib import Path
@@ -131,10 +132,14 @@ def bench(
     workers = jobs or os.cpu_count() or 1
     pool = make_executor(executor, workers, address)
     started = time.perf_counter()
+    # A kill (SIGTERM) ends the run as Ctrl-C does: the queued rollouts are dropped and
+    # the workers stop after their current one, instead of running on orphaned.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         window = 1 if executor == "serial" else 2 * workers
         run = _run_with_progress(campaign, out, pool, len(keys), quiet, window)
     finally:  # an interrupt or an error: drop the queued rollouts, keep what is on disk
+        signal.signal(signal.SIGTERM, previous)
         pool.shutdown(wait=False, cancel_futures=True)
     wall = time.perf_counter() - started
     typer.echo(f"{len(run.records)} rollouts in {out} ({run.ran} run now, "
@@ -143,6 +148,10 @@ def bench(
                f"{run.errors} raised")
     typer.echo(_time_split(run.records))
     _report(out, run.records, quiet)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _run_with_progress(
