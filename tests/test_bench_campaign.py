@@ -137,16 +137,22 @@ def test_simplex_never_detects_and_the_labels_are_only_the_needed_ones(serial: P
         assert r["labels"] <= r["fault_steps"]
 
 
+def _wait_for_records(process: subprocess.Popen[bytes], path: Path, lines: int) -> None:
+    """Wait (at most 120 s) until the running campaign has written `lines` records to `path`,
+    or has ended."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if path.exists() and path.read_bytes().count(b"\n") >= lines:
+            return
+        time.sleep(0.05)
+
+
 def test_a_killed_campaign_resumes_with_every_rollout_once(serial: Path, tmp_path: Path) -> None:
     command = [sys.executable, "-m", "rtaa.cli", "bench", *SMALL_ARGS, "--executor", "serial",
                "-q", "--out", str(tmp_path)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     path = tmp_path / ROLLOUTS
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
-        if path.exists() and path.read_bytes().count(b"\n") >= 3:
-            break
-        time.sleep(0.05)
+    _wait_for_records(process, path, 3)
     assert process.poll() is None, "the campaign ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
@@ -170,12 +176,7 @@ def test_a_terminated_campaign_stops_its_workers_and_says_how_to_resume(tmp_path
     command = [sys.executable, "-m", "rtaa.cli", "bench", *SMALL_ARGS, "--executor", "process",
                "-j", "2", "-q", "--out", str(tmp_path)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    path = tmp_path / ROLLOUTS
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
-        if path.exists() and path.read_bytes().count(b"\n") >= 2:
-            break
-        time.sleep(0.05)
+    _wait_for_records(process, tmp_path / ROLLOUTS, 2)
     assert process.poll() is None, "the campaign ended before it could be terminated"
     workers = [int(p) for p in subprocess.run(["pgrep", "-P", str(process.pid)],
                                               capture_output=True, text=True).stdout.split()]

@@ -38,14 +38,17 @@ from rtaa.testing.monitor import commands, monitor_inputs
 SHIPPED = [load_mission(p) for p in sorted(SPECS.glob("*.mission"))]
 BOUNDS = [*TRAFFIC_MODELS.values(), TrafficBounds(1.5, 8.0, 0.5, 0.2)]
 
-_kernels: dict[tuple[int, int], AdmissibilityKernel] = {}
+_kernels: dict[tuple[int, int, bool], AdmissibilityKernel] = {}
 
 
-def kernel(mission: Mission, bounds: int) -> AdmissibilityKernel:
-    """One kernel per (mission, traffic bounds), on CasADi's virtual machine."""
-    key = (id(mission), bounds)
+def kernel(mission: Mission, bounds: int, *, exact_values: bool = True) -> AdmissibilityKernel:
+    """One kernel per (mission, traffic bounds, `exact_values`), on CasADi's virtual
+    machine; without `exact_values`, the successors' gap and TTC are against the relevant
+    vehicles only."""
+    key = (id(mission), bounds, exact_values)
     if key not in _kernels or _kernels[key].mission is not mission:
-        _kernels[key] = AdmissibilityKernel(mission, 4, 8, BOUNDS[bounds], jit=False)
+        _kernels[key] = AdmissibilityKernel(mission, 4, 8, BOUNDS[bounds], jit=False,
+                                            exact_values=exact_values)
     return _kernels[key]
 
 
@@ -91,16 +94,6 @@ def test_platform_values_at_each_successor_are_those_of_the_numpy_definitions(da
         previous_y = y
 
 
-_relevant_only: dict[tuple[int, int], AdmissibilityKernel] = {}
-
-
-def relevant_only(mission: Mission, bounds: int) -> AdmissibilityKernel:
-    """As `kernel`, with the successors' gap and TTC against the relevant vehicles."""
-    key = (id(mission), bounds)
-    if key not in _relevant_only or _relevant_only[key].mission is not mission:
-        _relevant_only[key] = AdmissibilityKernel(mission, 4, 8, BOUNDS[bounds], jit=False,
-                                                  exact_values=False)
-    return _relevant_only[key]
 
 
 @requires("some successor below the limit")
@@ -109,7 +102,7 @@ def test_successor_values_of_the_relevant_vehicles_are_exact_wherever_they_break
     mission = data.draw(st.sampled_from(SHIPPED) | missions())
     bounds = data.draw(st.integers(0, len(BOUNDS) - 1))
     inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
-    exact, relevant = kernel(mission, bounds), relevant_only(mission, bounds)
+    exact, relevant = kernel(mission, bounds), kernel(mission, bounds, exact_values=False)
     for k in (exact, relevant):
         k.load(inp, u_nom.target_lane, u_nom.target_speed)
         k.evaluate()
