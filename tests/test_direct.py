@@ -84,6 +84,49 @@ def test_bound_refuses_buffers_that_do_not_fit(inputs, outputs, returned, error)
         library.entry.Bound(inputs, outputs, returned)
 
 
+def _toy_bound(**table):
+    library = compile_library(_toy())
+    assert library.entry is not None
+    x, y = np.zeros(2), np.zeros((2, 3))  # y: CasADi's 3×2, two rows of three slots
+    outputs = (np.zeros(2), np.zeros(3), np.zeros(1))
+    return library, x, y, library.entry.Bound((x, y), outputs, (2,), **table)
+
+
+def test_call_puts_the_head_writes_the_table_fills_the_rest_and_evaluates():
+    library, x, y, bound = _toy_bound(head=0, table=1, fill=(7.0, -1.0))
+    returned = bound.call((0.5, 2.0), np.array([[1.0, 2.0], [3.0, 4.0]]))
+    np.testing.assert_array_equal(x, [0.5, 2.0])
+    np.testing.assert_array_equal(y, [[1.0, 2.0, 7.0], [3.0, 4.0, -1.0]])
+    assert returned == tuple(np.array(library.function(x, y.T)[2]).ravel())
+    bound.call((0.5, 2.0), np.zeros((2, 0)))  # no vehicles: every slot filled
+    np.testing.assert_array_equal(y, [[7.0] * 3, [-1.0] * 3])
+    bound.call((0.5, 2.0), np.ones((2, 3)))  # a full table: no fill
+    np.testing.assert_array_equal(y, np.ones((2, 3)))
+
+
+@pytest.mark.parametrize("head, table, error", [
+    ((1.0, 2.0), np.zeros((3, 1)), TypeError), ((1.0, 2.0), np.zeros((2, 4)), ValueError),
+    ((1.0, 2.0), np.zeros((2, 2), dtype=np.float32), TypeError),
+    ((1.0, 2.0), np.zeros((2, 4))[:, ::2], ValueError), ((1.0, 2.0), np.zeros(2), TypeError),
+    ([1.0, 2.0], np.zeros((2, 1)), TypeError), ((1.0, 2.0, 3.0), np.zeros((2, 1)), ValueError),
+], ids=["rows", "too many columns", "float32", "strided", "one-dimensional", "head not a tuple",
+        "head too long"])
+def test_call_refuses_a_head_or_table_that_does_not_fit(head, table, error):
+    _, _, _, bound = _toy_bound(head=0, table=1, fill=(0.0, 0.0))
+    with pytest.raises(error):
+        bound.call(head, table)
+
+
+def test_call_needs_a_bound_made_with_a_head_and_a_table_that_fits_its_fill():
+    _, _, _, bound = _toy_bound()
+    with pytest.raises(TypeError):
+        bound.call((1.0, 2.0), np.zeros((2, 1)))
+    with pytest.raises(ValueError):  # 6 numbers are not rows of 4
+        _toy_bound(head=0, table=1, fill=(0.0,) * 4)
+    with pytest.raises(ValueError):  # a table without a fill
+        _toy_bound(head=0, table=1)
+
+
 _monitor = SuccessorSafeMonitor(MISSION, horizon=4)
 
 
@@ -95,8 +138,11 @@ def test_the_kernel_through_its_extension_computes_what_casadis_call_computes(da
     inp, u = data.draw(monitor_inputs(MISSION)), data.draw(commands(MISSION))
     if len(inp.others) > kernel.slots:
         return
-    kernel.load(inp, u.target_lane, u.target_speed, _monitor.admissibility.state_of(inp))
+    state = _monitor.admissibility.state_of(inp)
+    decided = kernel.decide(inp, u.target_lane, u.target_speed, state)  # the one-call path
+    kernel.load(inp, u.target_lane, u.target_speed, state)
     returned = kernel.run()
+    assert repr(decided) == repr(returned)  # NaN included
     # The buffers are CasADi's matrices column-major: (H·F, 2) is 2×HF, (5, slots) slots×5.
     inputs = [kernel._head, kernel._commands.T, kernel._others.T, kernel._params]
     via_casadi = [np.array(v).ravel(order="F") for v in kernel.function(*inputs)]

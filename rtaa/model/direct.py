@@ -13,6 +13,11 @@ calls the generated entry point with them (``METH_NOARGS``) and returns the
 values of the outputs it was asked for as a tuple of floats, so the caller makes
 no numpy call to read them; ``put(i, values)`` (``METH_FASTCALL``) writes a
 tuple of floats into input i without numpy's conversion of a sequence.
+``call(values, table)`` is a decision's whole call: it puts the head values,
+copies a (rows, n) float64 table into the first n columns of the table input
+(the Bound's `fill` column in the others) and evaluates. Inside an episode every
+numpy call and Python method starts cold; one C call in their place took about
+4 µs off a decision (bench/monitor_cost.py --episodes, interleaved runs).
 CasADi stays the definition and the code generator; the machine code run is the
 same generated function either way.
 
@@ -62,6 +67,9 @@ typedef struct {
   Py_ssize_t n_returned;
   const casadi_real **returned;
   Py_ssize_t *returned_size;
+  Py_ssize_t head, table;
+  Py_ssize_t fill_size;
+  casadi_real *fill;
 } rtaa_Bound;
 
 /* Generated sparsity patterns are compressed: {nrow, ncol, 1} when dense, else
@@ -100,19 +108,26 @@ static void rtaa_dealloc(rtaa_Bound *self) {
   PyMem_Free(self->w);
   PyMem_Free(self->returned);
   PyMem_Free(self->returned_size);
+  PyMem_Free(self->fill);
   RTAA_NAME_decref();
   Py_TYPE(self)->tp_free((PyObject *) self);
 }
 
 static PyObject *rtaa_new(PyTypeObject *type, PyObject *args, PyObject *kwargs) {
-  PyObject *inputs, *outputs, *returned;
-  static char *keywords[] = {"inputs", "outputs", "returned", NULL};
+  PyObject *inputs, *outputs, *returned, *fill = NULL;
+  Py_ssize_t head = -1, table = -1;
+  static char *keywords[] = {"inputs", "outputs", "returned", "head", "table", "fill", NULL};
   casadi_int sz_arg, sz_res, sz_iw, sz_w, n_in = RTAA_NAME_n_in(), n_out = RTAA_NAME_n_out();
   Py_ssize_t i;
   rtaa_Bound *self;
-  if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!O!O!", keywords, &PyTuple_Type, &inputs,
-                                   &PyTuple_Type, &outputs, &PyTuple_Type, &returned))
+  if (!PyArg_ParseTupleAndKeywords(args, kwargs, "O!O!O!|nnO!", keywords, &PyTuple_Type, &inputs,
+                                   &PyTuple_Type, &outputs, &PyTuple_Type, &returned, &head,
+                                   &table, &PyTuple_Type, &fill))
     return NULL;
+  if (head < -1 || head >= n_in || table < -1 || table >= n_in || (table >= 0 && !fill)) {
+    PyErr_SetString(PyExc_ValueError, "head and table must be inputs, and a table needs a fill");
+    return NULL;
+  }
   if (PyTuple_GET_SIZE(inputs) != n_in || PyTuple_GET_SIZE(outputs) != n_out) {
     PyErr_Format(PyExc_ValueError, "the Function has %zd inputs and %zd outputs, given %zd and %zd",
                  (Py_ssize_t) n_in, (Py_ssize_t) n_out, PyTuple_GET_SIZE(inputs),
@@ -165,6 +180,29 @@ static PyObject *rtaa_new(PyTypeObject *type, PyObject *args, PyObject *kwargs) 
     self->returned[i] = self->res[k];
     self->returned_size[i] = (Py_ssize_t) rtaa_nnz(RTAA_NAME_sparsity_out(k));
   }
+  self->head = head;
+  self->table = table;
+  if (fill) {
+    self->fill_size = PyTuple_GET_SIZE(fill);
+    self->fill = PyMem_Calloc((size_t) self->fill_size + 1, sizeof(casadi_real));
+    if (!self->fill) {
+      Py_DECREF(self);
+      return PyErr_NoMemory();
+    }
+    for (i = 0; i < self->fill_size; ++i) {
+      self->fill[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(fill, i));
+      if (self->fill[i] == -1.0 && PyErr_Occurred()) {
+        Py_DECREF(self);
+        return NULL;
+      }
+    }
+    if (self->fill_size == 0
+        || self->views[table].len % ((Py_ssize_t) sizeof(casadi_real) * self->fill_size)) {
+      PyErr_SetString(PyExc_ValueError, "the table's buffer is not rows of the fill's size");
+      Py_DECREF(self);
+      return NULL;
+    }
+  }
   self->mem = RTAA_NAME_checkout();
   self->checked_out = 1;
   return (PyObject *) self;
@@ -194,34 +232,87 @@ static PyObject *rtaa_evaluate(rtaa_Bound *self, PyObject *unused) {
   return values;
 }
 
+/* The floats of the tuple `values` into input i, from its start; -1 with an error set. */
+static int rtaa_write(rtaa_Bound *self, Py_ssize_t i, PyObject *values) {
+  Py_ssize_t j, n;
+  casadi_real *buffer;
+  if (i < 0 || i >= (Py_ssize_t) RTAA_NAME_n_in()) {
+    PyErr_Format(PyExc_ValueError, "input %zd: the Function has %zd inputs", i,
+                 (Py_ssize_t) RTAA_NAME_n_in());
+    return -1;
+  }
+  n = PyTuple_GET_SIZE(values);
+  if (n > self->views[i].len / (Py_ssize_t) sizeof(casadi_real)) {
+    PyErr_Format(PyExc_ValueError, "input %zd holds %zd numbers, given %zd", i,
+                 self->views[i].len / (Py_ssize_t) sizeof(casadi_real), n);
+    return -1;
+  }
+  buffer = (casadi_real *) self->views[i].buf;
+  for (j = 0; j < n; ++j) {
+    double value = PyFloat_AsDouble(PyTuple_GET_ITEM(values, j));
+    if (value == -1.0 && PyErr_Occurred()) return -1;
+    buffer[j] = value;
+  }
+  return 0;
+}
+
 /* put(i, values): the floats of the tuple `values` into input i, from its start. */
 static PyObject *rtaa_put(rtaa_Bound *self, PyObject *const *args, Py_ssize_t nargs) {
-  Py_ssize_t i, j, n;
-  casadi_real *buffer;
+  Py_ssize_t i;
   if (nargs != 2 || !PyTuple_Check(args[1])) {
     PyErr_SetString(PyExc_TypeError, "put(input, values): an input index and a tuple");
     return NULL;
   }
   i = PyLong_AsSsize_t(args[0]);
   if (i == -1 && PyErr_Occurred()) return NULL;
-  if (i < 0 || i >= (Py_ssize_t) RTAA_NAME_n_in()) {
-    PyErr_Format(PyExc_ValueError, "input %zd: the Function has %zd inputs", i,
-                 (Py_ssize_t) RTAA_NAME_n_in());
-    return NULL;
-  }
-  n = PyTuple_GET_SIZE(args[1]);
-  if (n > self->views[i].len / (Py_ssize_t) sizeof(casadi_real)) {
-    PyErr_Format(PyExc_ValueError, "input %zd holds %zd numbers, given %zd", i,
-                 self->views[i].len / (Py_ssize_t) sizeof(casadi_real), n);
-    return NULL;
-  }
-  buffer = (casadi_real *) self->views[i].buf;
-  for (j = 0; j < n; ++j) {
-    double value = PyFloat_AsDouble(PyTuple_GET_ITEM(args[1], j));
-    if (value == -1.0 && PyErr_Occurred()) return NULL;
-    buffer[j] = value;
-  }
+  if (rtaa_write(self, i, args[1])) return NULL;
   Py_RETURN_NONE;
+}
+
+/* The (rows, n) float64 table into the table input, a (rows, slots) C-order buffer:
+   its first n columns, the fill in the others. */
+static int rtaa_write_table(rtaa_Bound *self, PyObject *array) {
+  Py_buffer view;
+  Py_ssize_t rows = self->fill_size, slots, n, r, c;
+  casadi_real *buffer = (casadi_real *) self->views[self->table].buf;
+  const casadi_real *source;
+  if (PyObject_GetBuffer(array, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_ND) < 0)
+    return -1;
+  slots = self->views[self->table].len / (Py_ssize_t) sizeof(casadi_real) / rows;
+  if (view.itemsize != (Py_ssize_t) sizeof(casadi_real) || !view.format || view.format[0] != 'd'
+      || view.format[1] != 0 || view.ndim != 2 || view.shape[0] != rows) {
+    PyErr_Format(PyExc_TypeError, "the table must be a C-contiguous float64 (%zd, n) array", rows);
+    PyBuffer_Release(&view);
+    return -1;
+  }
+  n = view.shape[1];
+  if (n > slots) {
+    PyErr_Format(PyExc_ValueError, "%zd columns, but the table holds %zd", n, slots);
+    PyBuffer_Release(&view);
+    return -1;
+  }
+  source = (const casadi_real *) view.buf;
+  for (r = 0; r < rows; ++r) {
+    memcpy(buffer + r * slots, source + r * n, (size_t) n * sizeof(casadi_real));
+    for (c = n; c < slots; ++c) buffer[r * slots + c] = self->fill[r];
+  }
+  PyBuffer_Release(&view);
+  return 0;
+}
+
+/* call(values, table): values into the head input, the table into the table input, then
+   evaluate: one call where a decision would make three. */
+static PyObject *rtaa_call(rtaa_Bound *self, PyObject *const *args, Py_ssize_t nargs) {
+  if (nargs != 2 || !PyTuple_Check(args[0])) {
+    PyErr_SetString(PyExc_TypeError, "call(values, table): a tuple and an array");
+    return NULL;
+  }
+  if (self->head < 0 || self->table < 0) {
+    PyErr_SetString(PyExc_TypeError, "call needs a Bound made with a head and a table");
+    return NULL;
+  }
+  if (rtaa_write(self, self->head, args[0]) || rtaa_write_table(self, args[1])) return NULL;
+  return rtaa_evaluate(self, NULL);
 }
 
 static PyMethodDef rtaa_methods[] = {
@@ -229,6 +320,8 @@ static PyMethodDef rtaa_methods[] = {
    "Run the Function on the bound buffers; the returned outputs' values as floats."},
   {"put", (PyCFunction) (void (*)(void)) rtaa_put, METH_FASTCALL,
    "put(input, values): write the floats of a tuple into an input buffer, from its start."},
+  {"call", (PyCFunction) (void (*)(void)) rtaa_call, METH_FASTCALL,
+   "call(values, table): put the head values, write the table (unused columns filled), evaluate."},
   {NULL, NULL, 0, NULL}
 };
 
@@ -238,7 +331,8 @@ static PyTypeObject rtaa_BoundType = {
   .tp_basicsize = sizeof(rtaa_Bound),
   .tp_dealloc = (destructor) rtaa_dealloc,
   .tp_flags = Py_TPFLAGS_DEFAULT,
-  .tp_doc = "Bound(inputs, outputs, returned): the Function on these buffers.",
+  .tp_doc = "Bound(inputs, outputs, returned, head=-1, table=-1, fill=()): the Function on "
+            "these buffers; `call` writes the head and table inputs and evaluates.",
   .tp_methods = rtaa_methods,
   .tp_new = rtaa_new,
 };

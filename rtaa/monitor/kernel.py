@@ -551,8 +551,8 @@ class AdmissibilityKernel:
     command per frame), `run` runs the compiled Function and returns its summaries
     (`evaluate`: the same, returning nothing); the results are views of the output
     buffers (`frames`, `successors`, `steps`, `events`, `summary`), overwritten by
-    the next call. Compiled, the call is the library's own thin path
-    (`rtaa.model.direct`), not CasADi's call machinery.
+    the next call. `decide` loads and runs in one call. Compiled, the call is the
+    library's own thin path (`rtaa.model.direct`), not CasADi's call machinery.
     """
 
     def __init__(
@@ -602,7 +602,6 @@ class AdmissibilityKernel:
         self._commands = np.zeros((n_frames, 2))
         self._others = np.zeros((5, self.slots))
         self._others[0, :] = _PARKED
-        self._loaded = 0
         self._params = self._parameters(bounds or TrafficBounds(), regions)
         self.frames = np.zeros((n_frames, 5))
         """Every predicted frame, (H·F, 5) = (x, y, heading, speed, fuel used)."""
@@ -631,10 +630,15 @@ class AdmissibilityKernel:
         then `mission_summary`'s two when there is one: through the library's thin call
         path (`rtaa.model.direct`) when it has one, else CasADi's buffer call."""
         self._put_head: Callable[[tuple[float, ...]], None] = self._write_head
+        self._call: Callable[[tuple[float, ...], npt.NDArray[np.float64]], tuple[float, ...]]
+        self._call = self._load_and_run
         if library is not None and library.entry is not None:
-            self._bound = library.entry.Bound(tuple(inputs), tuple(outputs), returned)
+            # Input 0 is the head; input 2 the others, a parked vehicle in an empty slot.
+            self._bound = library.entry.Bound(tuple(inputs), tuple(outputs), returned, 0, 2,
+                                              (_PARKED, 0.0, 0.0, 0.0, 0.0))
             self.run = self._bound.evaluate
             self._put_head = functools.partial(self._bound.put, 0)
+            self._call = self._bound.call
         else:
             self._buffer, evaluate = bind_buffers(self.function, tuple(inputs), tuple(outputs))
             results = [outputs[i] for i in returned]
@@ -713,18 +717,40 @@ class AdmissibilityKernel:
         self._head[: len(values)] = values
 
     def _load_others(self, inp: MonitorInput) -> None:
+        self._write_others(self._table(inp))
+
+    def _table(self, inp: MonitorInput) -> npt.NDArray[np.float64]:
         table = inp.others.table
         if table is None:
             raise ConfigError("the other vehicles' arrays differ in length")
-        n = table.shape[1]
-        if n > self.slots:
-            raise ConfigError(f"{n} other vehicles, but the kernel has {self.slots} slots")
-        others = self._others
+        if table.shape[1] > self.slots:
+            raise ConfigError(
+                f"{table.shape[1]} other vehicles, but the kernel has {self.slots} slots")
+        return table
+
+    def _write_others(self, table: npt.NDArray[np.float64]) -> None:
+        n, others = table.shape[1], self._others
         others[:, :n] = table  # the kernel's rows are the table's: x, y, vx, speed, heading
-        if n < self._loaded:
-            others[:, n : self._loaded] = 0.0
-            others[0, n : self._loaded] = _PARKED
-        self._loaded = n
+        others[:, n:] = 0.0
+        others[0, n:] = _PARKED
+
+    def _load_and_run(self, head: tuple[float, ...], table: npt.NDArray[np.float64]
+                      ) -> tuple[float, ...]:
+        self._put_head(head)
+        self._write_others(table)
+        return self.run()
+
+    def decide(self, inp: MonitorInput, target_lane: float, target_speed: float,
+               state: MissionState | None = None) -> tuple[float, ...]:
+        """`load` and `run` in one call: the thin path's ``call`` (head, others and the
+        evaluation in C) when there is one. Raises as `load` does."""
+        head: tuple[float, ...] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 1.0,
+                                   target_lane, target_speed)
+        if state is not None and self.mission_summary is not None:
+            head = (*head, inp.time, *state.locations, *state.registers)
+            if len(head) != len(self._head):
+                raise ValueError("the mission state's components are not this mission's")
+        return self._call(head, self._table(inp))
 
     def evaluate(self) -> None:
         """Run the Function on the loaded buffers (`run`, its values left in the outputs)."""

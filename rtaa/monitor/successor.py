@@ -64,6 +64,9 @@ from rtaa.spec.mission import Mission
 __all__ = ["CurrentStateMonitor", "PlatformOnlyMonitor", "SuccessorSafeMonitor"]
 
 
+_clock = time.perf_counter
+
+
 def _input_violation(what: str) -> Violation:
     return Violation(f"input: {what}", "input", 0, math.nan)
 
@@ -85,13 +88,13 @@ class _FailSafeMonitor(Monitor):
 
     def _decision(self, inp: MonitorInput, u_nom: Command, plan: CommandPlan | None) -> Decision:
         """The fail-safe wrapper around `_judge`: any error rejects."""
-        start = time.perf_counter()
+        start = _clock()
         successors: npt.NDArray[np.float64] | None = None
         try:
             violation, successors = self._judge(inp, u_nom, plan)
         except Exception as error:  # fail-safe: an error must never accept
             violation = _input_violation(f"{type(error).__name__}: {error}")
-        elapsed = time.perf_counter() - start
+        elapsed = _clock() - start
         return Decision(violation is None, u_nom, violation, successors, elapsed)
 
     def _judge(
@@ -148,6 +151,7 @@ class SuccessorSafeMonitor(_FailSafeMonitor):
         self.compiled_sm = compiled_sm and self.checks_mission
         self.kernel = self._build_kernels(max(mission.traffic.vehicles, 1))
         """The compiled prediction and S_p check (grown when more vehicles appear)."""
+        self._max_speed = self.kernel.config.bicycle.max_speed
 
     # --- Algorithm 1 --------------------------------------------------------------
 
@@ -162,33 +166,40 @@ class SuccessorSafeMonitor(_FailSafeMonitor):
     ) -> tuple[Violation | None, npt.NDArray[np.float64] | None]:
         if not math.isfinite(inp.time + inp.target_speed + u_nom.target_speed):
             return _input_violation("a non-finite time, held or nominal speed"), None
-        state: MissionState | Violation | None = None
+        state: MissionState | None = None
         if self.checks_mission:
-            state = self._mission_state(inp)
-            if isinstance(state, Violation):
-                return state, None
-        kernel = self._kernel_for(len(inp.others))
+            found = self._mission_state(inp)
+            if isinstance(found, Violation):
+                return found, None
+            state = found
+        kernel = self.kernel
+        if len(inp.others) > kernel.slots:
+            kernel = self._kernel_for(len(inp.others))
         # The world clips a command's speed to [0, highway-env's MAX_SPEED]; its lane
-        # it executes one lane per period (inside the kernel).
-        max_speed = kernel.config.bicycle.max_speed
-        # z_t for S_m, which runs in the same call when compiled.
-        z = state if isinstance(state, MissionState) else None
+        # it executes one lane per period (inside the kernel). z_t for S_m, which runs
+        # in the same call when compiled.
         if plan is None:
-            kernel.load(inp, u_nom.target_lane, min(max(u_nom.target_speed, 0.0), max_speed), z)
+            speed = min(max(u_nom.target_speed, 0.0), self._max_speed)
+            results = kernel.decide(inp, u_nom.target_lane, speed, state)
         else:
             rows = plan.per_frame(self.horizon * kernel.frames_per_step)
             # np.clip keeps a NaN, which the checksum then reports.
-            rows[:, 1] = np.clip(rows[:, 1], 0.0, max_speed)
-            kernel.load_plan(inp, rows, z)
-        results = kernel.run()
+            rows[:, 1] = np.clip(rows[:, 1], 0.0, self._max_speed)
+            kernel.load_plan(inp, rows, state)
+            results = kernel.run()
         first_k, code, checksum, value = results[:4]
         if not math.isfinite(checksum):
             return _input_violation("a non-finite ego, other vehicle or command"), None
         successors = kernel.successors.copy()
         platform_k = int(first_k) if self.checks_platform else 0
-        if isinstance(state, MissionState):
+        if state is not None:
             last = platform_k - 1 if platform_k else self.horizon
-            violation = self._mission_check(kernel, inp, state, last, results[4:])
+            # S_m compiled into the call: (first k outside S_m or 0, whether Python decides).
+            compiled = results[4:]
+            clear = last == 0 or (
+                bool(compiled) and compiled[1] == 0.0 and not 0 < compiled[0] <= last)
+            violation = None if clear else self._mission_check(kernel, inp, state, last,
+                                                                 compiled)
             if violation is not None:
                 return violation, successors
         if not platform_k:
