@@ -22,6 +22,9 @@ horizon (a command held over the horizon is that command repeated; a fallback's
    limit at every frame, by bounds on both ranges), gathered into a table of 1, 2
    or 4 rows, and against all vehicles when more are relevant: the verdict, its
    frame and its value are those of all vehicles, for a fraction of the work.
+   Four rows and all vehicles run block by block (`_all_vehicles_step`): in an
+   episode the library's code is cold and fetched at every decision, so code
+   size costs time; one block's code serves any number of vehicles.
    The successors' gap and TTC themselves (which a rule of the mission may read)
    are computed against every vehicle (`exact_values`);
 3. for each region atom of the mission (``at`` checkpoint / goal, ``in``
@@ -154,10 +157,11 @@ def _traffic(others: ca.MX, ego: ca.MX, params: ca.MX) -> ca.MX:
     return rows(others.T, ego, params).T
 
 
-def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
+def _others_minimum(values: list[_Symbolic]) -> list[_Symbolic]:
     """For each entry, the minimum of all the other entries (inf when there is none):
     a running minimum from each end, 3 fmin per entry."""
-    before, after = [ca.SX(math.inf)], [ca.SX(math.inf)]
+    before: list[_Symbolic] = [math.inf]  # type: ignore[list-item]
+    after: list[_Symbolic] = [math.inf]  # type: ignore[list-item]
     for value in values[:-1]:
         before.append(ca.fmin(before[-1], value))
     for value in values[:0:-1]:
@@ -165,11 +169,29 @@ def _others_minimum(values: list[ca.SX]) -> list[ca.SX]:
     return [ca.fmin(b, a) for b, a in zip(before, reversed(after), strict=True)]
 
 
-def _platform_step(slots: int, judged: bool = True) -> ca.Function:
-    """S_p at one frame: (state[5], tau, target lane, ego deceleration, traffic[slots×9],
-    params)
-    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin,
-    4 safe distance), its value]; without `judged`, only the first four.
+class _PlatformSymbols:
+    """The inputs of S_p at one frame as SX symbols: the frame's state[5], tau, the lane
+    it drives toward, the ego's deceleration into it, a traffic table of `rows` rows
+    (`_traffic`) and the parameters."""
+
+    def __init__(self, rows: int) -> None:
+        self.successor = ca.SX.sym("successor", 5)
+        self.tau, self.target = ca.SX.sym("tau"), ca.SX.sym("target")
+        self.decel = ca.SX.sym("decel")
+        self.traffic = ca.SX.sym("traffic", rows, _COLUMNS)
+        self.params = ca.SX.sym("params", _SCALARS)
+
+    def inputs(self) -> list[ca.SX]:
+        return [self.successor, self.tau, self.target, self.decel, self.traffic, self.params]
+
+
+def _platform_values(x: _PlatformSymbols, outside: ca.SX | None = None
+                     ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """S_p's quantities at one frame against the table's vehicles: (gap, ttc, road margin,
+    lane, RSS spare (inf when the model has no safe distance), each vehicle's x beyond
+    which it surely hides every vehicle behind it from the ego's TTC, inf where
+    unsure). `outside`: the least such x of vehicles not in the table (TTC counts a
+    vehicle only if none of those hides it); none when the table holds every vehicle.
 
     The quantities of rtaa.model.reachable and rtaa.monitor.admissible, in fewer
     operations (an SX ``if_else`` evaluates both branches and four more): full
@@ -178,13 +200,8 @@ def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     and "not on a collision course" is a positive time over +0. The same values in
     exact arithmetic for a length, width and lateral reach ≥ 0; the ulps may differ.
     """
-    successor = ca.SX.sym("successor", 5)
-    tau = ca.SX.sym("tau")
-    target = ca.SX.sym("target")
-    decel = ca.SX.sym("decel")
-    traffic = ca.SX.sym("traffic", slots, _COLUMNS)
-    params = ca.SX.sym("params", _SCALARS)
-    p = KernelParameters.of(params)
+    successor, tau, target, decel, traffic = x.successor, x.tau, x.target, x.decel, x.traffic
+    p = KernelParameters.of(x.params)
     length, width, lane_w, lanes = p.length, p.width, p.lane_width, p.lanes
     ox, oy, v, cap = traffic[:, _X], traffic[:, _Y], traffic[:, _V], traffic[:, _CAP]
     ex, ey, ev = successor[0], successor[1], successor[3]
@@ -234,7 +251,10 @@ def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     t_counts = centre < band + t_reach
     unsure = ca.logic_or(centre >= band - t_reach, t_ahead <= 0)
     sure_x = t_high + ca.if_else(unsure, math.inf, 0)
-    nearest_other = ca.vertcat(*_others_minimum(ca.vertsplit(sure_x)))
+    nearest = _others_minimum(ca.vertsplit(sure_x))
+    if outside is not None:
+        nearest = [ca.fmin(n, outside) for n in nearest]
+    nearest_other = ca.vertcat(*nearest)
     closing = ev - t_speed
     t_leader = ca.logic_and(t_counts, ex - t_high < 0)
     can = ca.logic_and(t_leader, ca.fmax(t_low, ex) <= nearest_other)
@@ -250,20 +270,97 @@ def _platform_step(slots: int, judged: bool = True) -> ca.Function:
     d_min = rss_distance(ev, speed_low, p.response_time, 0.0, math.inf, p.max_braking, ca)
     spare = ca.if_else(leader, ahead - length - d_min, math.inf)
     safe = ca.if_else(p.safe_distance > 0, ca.mmin(spare), math.inf)
-    inputs = [successor, tau, target, decel, traffic, params]
-    if not judged:
-        return ca.Function(
-            "platform_values", inputs, [ca.cse(ca.vertcat(gap, ttc, margin, lane))]
-        )
-    # "not (value >= limit)", so that a NaN counts as violated.
+    return gap, ttc, margin, lane, safe, sure_x
+
+
+def _verdict(gap: _Symbolic, ttc: _Symbolic, margin: _Symbolic, safe: _Symbolic,
+             params: _Symbolic) -> tuple[_Symbolic, _Symbolic]:
+    """(violated predicate: 0 none, 1 gap, 2 ttc, 3 road margin, 4 safe distance; its
+    value), the first in that order; "not (value >= limit)", so that a NaN counts as
+    violated."""
+    p = KernelParameters.of(params)
     bad = [ca.logic_not(gap >= p.gap), ca.logic_not(ttc >= p.ttc),
            ca.logic_not(margin >= p.road_margin), ca.logic_not(safe >= 0)]
     code = ca.if_else(bad[0], 1, ca.if_else(bad[1], 2, ca.if_else(bad[2], 3,
                       ca.if_else(bad[3], 4, 0))))
     value = ca.if_else(bad[0], gap, ca.if_else(bad[1], ttc, ca.if_else(bad[2], margin, safe)))
+    return code, value
+
+
+def _platform_step(slots: int, judged: bool = True) -> ca.Function:
+    """S_p at one frame: (state[5], tau, target lane, ego deceleration, traffic[slots×9],
+    params)
+    → [gap, ttc, road margin, lane, violated predicate (0 none, 1 gap, 2 ttc, 3 margin,
+    4 safe distance), its value] (`_platform_values`, `_verdict`); without `judged`,
+    only the first four."""
+    x = _PlatformSymbols(slots)
+    gap, ttc, margin, lane, safe, _ = _platform_values(x)
+    if not judged:
+        return ca.Function(
+            "platform_values", x.inputs(), [ca.cse(ca.vertcat(gap, ttc, margin, lane))]
+        )
+    code, value = _verdict(gap, ttc, margin, safe, x.params)
     return ca.Function(
-        "platform_step", inputs, [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))]
+        "platform_step", x.inputs(), [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))]
     )
+
+
+def _block_hiders() -> ca.Function:
+    """(state[5], tau, target, decel, traffic[SLOT_BLOCK×9], params) → the least x at
+    which a vehicle of the block surely hides the vehicles behind it from the ego's TTC
+    (`_platform_values`)."""
+    x = _PlatformSymbols(SLOT_BLOCK)
+    sure_x = _platform_values(x)[5]
+    return ca.Function("block_hiders", x.inputs(), [ca.cse(ca.mmin(sure_x))])
+
+
+def _block_values() -> ca.Function:
+    """(state[5], tau, target, decel, traffic[SLOT_BLOCK×9], params, outside) → [gap, ttc,
+    RSS spare] of the block's vehicles, `outside` the least hiding x of the others."""
+    x = _PlatformSymbols(SLOT_BLOCK)
+    outside = ca.SX.sym("outside")
+    gap, ttc, _, _, safe, _ = _platform_values(x, outside)
+    return ca.Function("block_values", [*x.inputs(), outside],
+                       [ca.cse(ca.vertcat(gap, ttc, safe))])
+
+
+def _block_verdict(blocks: int) -> ca.Function:
+    """(state[5], the blocks' [gap, ttc, spare] as columns [3×blocks], params) → the six
+    values of `_platform_step` over all the blocks' vehicles: the least gap, TTC and
+    spare, and the ego's own margin and lane."""
+    successor, values = ca.SX.sym("successor", 5), ca.SX.sym("values", 3, blocks)
+    params = ca.SX.sym("params", _SCALARS)
+    p = KernelParameters.of(params)
+    # sqrt is monotone, so the least of the blocks' gaps is the gap of the least square.
+    gap, ttc, safe = ca.mmin(values[0, :]), ca.mmin(values[1, :]), ca.mmin(values[2, :])
+    ey, lane_w, lanes = successor[1], p.lane_width, p.lanes
+    edge = lane_w / 2 - p.width / 2
+    margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
+    lane = lane_of(ey, lane_w, lanes)
+    code, value = _verdict(gap, ttc, margin, safe, params)
+    return ca.Function("block_verdict", [successor, values, params],
+                       [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))])
+
+
+def _all_vehicles_step(slots: int) -> ca.Function:
+    """`_platform_step(slots)` block by block: (state[5], tau, target, decel, the table's
+    blocks of SLOT_BLOCK rows ..., params) → the same six values, computed by two small
+    functions per block (each vehicle's TTC needs the least hiding x of all the others:
+    the blocks' own, then every other block's) instead of one function as large as the
+    table. The same values: each is a minimum, or a test against one, over the same
+    vehicles."""
+    blocks = slots // SLOT_BLOCK
+    successor = ca.MX.sym("successor", 5)
+    tau, target, decel = ca.MX.sym("tau"), ca.MX.sym("target"), ca.MX.sym("decel")
+    tables = [ca.MX.sym(f"block_{b}", SLOT_BLOCK, _COLUMNS) for b in range(blocks)]
+    params = ca.MX.sym("params", _SCALARS)
+    hiders, block_values = _block_hiders(), _block_values()
+    least = [hiders(successor, tau, target, decel, table, params) for table in tables]
+    values = [block_values(successor, tau, target, decel, table, params, outside)
+              for table, outside in zip(tables, _others_minimum(least), strict=True)]
+    verdict = _block_verdict(blocks)(successor, ca.horzcat(*values), params)
+    return ca.Function("all_vehicles_step", [successor, tau, target, decel, *tables, params],
+                       [verdict])
 
 
 _SLACK = 1e-3
@@ -439,10 +536,20 @@ def _judged_frames(n_frames: int, tau: ca.DM, slots: int, reads: int | None) -> 
     decel, params = ca.MX.sym("decel", 1, n_frames), ca.MX.sym("params", _SCALARS)
     table = ca.MX.sym("table", slots, _COLUMNS)
     relevant = ca.MX.sym("relevant", COMPACT_SLOTS[-1], _COLUMNS)
-    read = table if reads is None else relevant[:reads, :]
-    step = _platform_step(read.shape[0]).map("platform", "serial", n_frames, [4, 5], [])
-    return ca.Function(f"judged_{read.shape[0]}", [frames, lanes, decel, table, relevant, params],
-                       [step(frames, tau, lanes, decel, read, params)])
+    inputs = [frames, lanes, decel, table, relevant, params]
+    if reads is None or reads == SLOT_BLOCK:
+        # Block by block: every vehicle (a branch rarely taken) and a full table of relevant
+        # ones run the same small code.
+        source = table if reads is None else relevant
+        blocks = source.shape[0] // SLOT_BLOCK
+        every = _all_vehicles_step(source.shape[0]).map(
+            "block_steps", "serial", n_frames, list(range(4, 5 + blocks)), [])
+        tables = [source[SLOT_BLOCK * b : SLOT_BLOCK * (b + 1), :] for b in range(blocks)]
+        return ca.Function(f"judged_{source.shape[0]}", inputs,
+                           [every(frames, tau, lanes, decel, *tables, params)])
+    step = _platform_step(reads).map("platform", "serial", n_frames, [4, 5], [])
+    return ca.Function(f"judged_{reads}", inputs,
+                       [step(frames, tau, lanes, decel, relevant[:reads, :], params)])
 
 
 def _prediction_period(model: VehicleModel) -> ca.Function:
