@@ -4,6 +4,7 @@ exit code, never "a bug in rtaa" (exit 3)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import stat
@@ -196,15 +197,18 @@ def test_ctrl_c_reports_the_complete_decisions_in_the_trace(tmp_path: Path) -> N
         [*RTAA, "run", str(SPEC), "--steps", "1000", "--trace", str(trace), "-q"],
         stderr=subprocess.PIPE, text=True, cwd=ROOT,
     )
+    def decisions() -> list[str]:  # the trace's lines after its header
+        lines = trace.read_text().splitlines() if trace.exists() else []
+        return [line for line in lines if "rtaa_trace" not in json.loads(line)]
+
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not trace.exists() or trace.stat().st_size == 0):
+    while time.monotonic() < deadline and not decisions():  # the episode has begun
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
-    lines = trace.read_text().splitlines()
     assert process.returncode == 130, err
-    assert err.strip() == f"rtaa: interrupted; the trace holds {len(lines)} complete decisions"
-    assert lines
+    held = len(decisions())
+    assert held and err.strip() == f"rtaa: interrupted; the trace holds {held} complete decisions"
 
 
 def test_graph_refuses_a_read_only_output_and_writes_through_a_symlink(tmp_path: Path) -> None:
