@@ -316,8 +316,9 @@ def _spec_choosing(tmp_path: Path, kind: str) -> Path:
 
 
 def test_fallback_option_runs_what_the_specs_fallback_block_would(tmp_path):
+    # The deadline is recorded, not enforced: two runs of one machine-load-free episode.
     base = ("--faults", "checkpoint_persistent", "--seed", "1", "--monitor", "rtaa",
-            "--steps", "12", "-q", *WORST_CASE)
+            "--steps", "12", "-q", "--deadline", "inf", *WORST_CASE)
     chosen, given = tmp_path / "chosen.jsonl", tmp_path / "given.jsonl"
     code, out = rtaa("run", str(_spec_choosing(tmp_path, "conservative")), *base,
                      "--trace", str(chosen))
