@@ -22,7 +22,9 @@ after a period of simulation, with the caches cold; `--episodes N` also runs N
 guarded episodes per traffic size (seeds 0..N−1, H = 4) and prints the
 `Decision.elapsed` of every decision taken in them, beside the numpy twin's
 time on the same decisions (judged afterwards: at milliseconds a decision, cold
-caches do not change its figure) and the ratio of the medians.
+caches do not change its figure) and the ratio of the medians; and, for what the
+cold caches cost, each of those decisions taken again at once (the episode runs
+the first).
 """
 
 from __future__ import annotations
@@ -104,16 +106,19 @@ def breakdown(monitor: SuccessorSafeMonitor, states, repeat: int) -> None:
 
 
 def in_episodes(mission: Mission, episodes: int, traffic: str
-                ) -> tuple[list[float], list[tuple[MonitorInput, Command]]]:
-    """Decision.elapsed, µs, of every decision of `episodes` guarded episodes, and
-    the (input, u_nom) each judged."""
-    elapsed = []
+                ) -> tuple[list[float], list[float], list[tuple[MonitorInput, Command]]]:
+    """Decision.elapsed, µs, of every decision of `episodes` guarded episodes; of the same
+    decision taken again at once (its caches warm: what the cold caches cost is the
+    difference); and the (input, u_nom) each judged."""
+    elapsed, again = [], []
     judged: list[tuple[MonitorInput, Command]] = []
     decide = SuccessorSafeMonitor.decide
 
     def recorded(monitor: SuccessorSafeMonitor, inp: MonitorInput, u: Command) -> Decision:
         judged.append((inp, u))
-        return decide(monitor, inp, u)
+        decision = decide(monitor, inp, u)
+        again.append(decide(monitor, inp, u).elapsed * 1e6)  # the episode runs the first
+        return decision
 
     SuccessorSafeMonitor.decide = recorded  # type: ignore[method-assign]
     try:
@@ -127,7 +132,7 @@ def in_episodes(mission: Mission, episodes: int, traffic: str
                     elapsed.append(record.decision.elapsed * 1e6)
     finally:
         SuccessorSafeMonitor.decide = decide  # type: ignore[method-assign]
-    return elapsed, judged
+    return elapsed, again, judged
 
 
 def main() -> None:
@@ -168,7 +173,7 @@ def main() -> None:
             if args.breakdown:
                 breakdown(compiled, states, args.repeat)
         if args.episodes:
-            taken, judged = in_episodes(mission, args.episodes, args.traffic)
+            taken, again, judged = in_episodes(mission, args.episodes, args.traffic)
             reference = NumpyReferenceMonitor(mission, horizon=4, traffic=args.traffic)
             slow = timings_us(reference.decide, judged, 1)[0]
             print(f" 4 {vehicles:>4} | in {args.episodes} episodes, {len(taken)} decisions: "
@@ -176,6 +181,8 @@ def main() -> None:
                   f" | numpy on them: median {statistics.median(slow):.1f} µs, p99 "
                   f"{percentile(slow, 99):.1f} µs | ratio "
                   f"{statistics.median(slow) / statistics.median(taken):.0f}")
+            print(f" 4 {vehicles:>4} | the same decisions again at once (caches warm): median "
+                  f"{statistics.median(again):.1f} µs, p99 {percentile(again, 99):.1f} µs")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
