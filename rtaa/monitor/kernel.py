@@ -108,7 +108,7 @@ def lane_of(y: _Symbolic, lane_width: _Symbolic | float, lanes: _Symbolic | floa
     return lanes_rule.lane_of(y, lane_width, lanes, lanes_rule.CASADI)
 
 
-def _executable_lane(y: ca.MX, lane: ca.MX, config: ModelConfig) -> ca.MX:
+def _executable_lane(y: ca.SX, lane: ca.SX, config: ModelConfig) -> ca.SX:
     """The lane a period drives toward, as `VehicleModel.step` and the world take it
     (`rtaa.model.lanes.executable_lane`, the current lane from y as the model
     computes it); the command's own lane when the model knows no road."""
@@ -495,34 +495,41 @@ def _held(regions: int) -> ca.Function:
 
 
 def _first_entries(frames_per_step: int, regions: int) -> ca.Function:
-    """Region entries in one period: (entered[regions×F]: 1 where the ego enters the
-    region at that frame) → (the first entry frame per region [regions], the earliest of
-    them); F means none. The period's last frame is the successor itself, which the
-    automaton reads anyway."""
-    entered = ca.SX.sym("entered", regions, frames_per_step)
+    """Region entries in one period: (the atoms held at the state the period starts from
+    [regions], those held at its frames [regions×F]) → (the first frame per region at
+    which the ego enters it, where it holds and did not at the state before [regions],
+    the earliest of them); F means none. The period's last frame is the successor
+    itself, which the automaton reads anyway."""
+    before = ca.SX.sym("before", regions)
+    held = ca.SX.sym("held", regions, frames_per_step)
     entries = []
     for r in range(regions):
         entry = ca.SX(frames_per_step)
         for f in range(frames_per_step - 2, -1, -1):
-            entry = ca.if_else(entered[r, f], f, entry)
+            previous = before[r] if f == 0 else held[r, f - 1]
+            entry = ca.if_else(ca.logic_and(held[r, f], ca.logic_not(previous)), f, entry)
         entries.append(entry)
     column = ca.vertcat(*entries)
     column, earliest = ca.cse([column, ca.mmin(column)])
-    return ca.Function("first_entries", [entered], [column, earliest])
+    return ca.Function("first_entries", [before, held], [column, earliest])
 
 
-def _entries(states: ca.MX, params: ca.MX, frames_per_step: int, regions: int
+def _entries(ego: ca.MX, frames: ca.MX, params: ca.MX, frames_per_step: int, regions: int
              ) -> tuple[ca.MX, ca.MX]:
-    """Region entries per period, from `states`[5×(1 + HF)] (the ego, then every frame):
-    (events[regions×H], the first frame 0..F−2 of each period at which the ego enters
-    each region, F when none; earliest[1×H], the earliest of them)."""
-    horizon = (states.shape[1] - 1) // frames_per_step
+    """Region entries per period, from the ego[5] and every frame [5×HF]: (events
+    [regions×H], the first frame 0..F−2 of each period at which the ego enters each
+    region, F when none; earliest[1×H], the earliest of them)."""
+    n_frames = frames.shape[1]
+    horizon = n_frames // frames_per_step
     p = KernelParameters.of(params)
     geometry = ca.vertcat(p.lane_width, p.lanes, params[_SCALARS:])
-    held = _held(regions).map("held", "serial", states.shape[1], [1], [])(states, geometry)
-    entered = ca.logic_and(held[:, 1:], ca.logic_not(held[:, :-1]))
+    held = _held(regions)
+    at_frames = held.map("held", "serial", n_frames, [1], [])(frames, geometry)
+    # Period k starts from the ego (k = 0) or from the successor x̂_{t+k}.
+    before = ca.horzcat(held(ego, geometry), at_frames[:, frames_per_step - 1 : n_frames
+                                                       - frames_per_step : frames_per_step])
     first = _first_entries(frames_per_step, regions).map(horizon, "serial")
-    events, earliest = first(entered)
+    events, earliest = first(before, at_frames)
     return events, earliest
 
 
@@ -560,11 +567,22 @@ def _prediction_period(model: VehicleModel) -> ca.Function:
     cfg = model.config
     frames_per_step = cfg.frames_per_step
     state, commands = ca.MX.sym("state", 5), ca.MX.sym("commands", 2, frames_per_step)
-    lanes = _executable_lane(state[1], commands[0, :], cfg)
-    block = model.frame.mapaccum("period", frames_per_step)(
-        state, ca.vertcat(lanes, commands[1, :]))[0]
+    executed, lanes = _period_commands(cfg)(state, commands)
+    block = model.frame.mapaccum("period", frames_per_step)(state, executed)[0]
     return ca.Function("prediction_period", [state, commands],
                        [block[:, frames_per_step - 1], block, lanes])
+
+
+def _period_commands(config: ModelConfig) -> ca.Function:
+    """(the state a period starts from [5], its commands [2×F]) → (the commands the world
+    executes [2×F]: each frame toward its command's lane, at most one lane from the lane
+    the period starts in, at its command's speed; those lanes [1×F]). One compiled
+    function where the same scalar steps as MX nodes would be a few dozen."""
+    state = ca.SX.sym("state", 5)
+    commands = ca.SX.sym("commands", 2, config.frames_per_step)
+    lanes = _executable_lane(state[1], commands[0, :], config)
+    return ca.Function("period_commands", [state, commands],
+                       [ca.vertcat(lanes, commands[1, :]), lanes])
 
 
 def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_values: bool
@@ -612,7 +630,7 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_va
 
     # 3. Entries into region atoms strictly between two successors; the map hands
     # period k its F columns of `frames`.
-    events, earliest = _entries(ca.horzcat(ego, frames), params, frames_per_step, regions)
+    events, earliest = _entries(ego, frames, params, frames_per_step, regions)
 
     # 4. NaN/inf anywhere in ego, command or others makes the sum non-finite (CasADi
     # would simplify 0·sum to 0, so the caller tests the sum itself).
