@@ -39,7 +39,7 @@ def record(**fields: Any) -> dict[str, Any]:
         "fault_type": "checkpoint", "duration": "persistent", "density": "nominal", "seed": 0,
         "success": True, "cause": "success", "steps": 100, "collision": False,
         "restricted": False, "platform_violation": False, "rejections": 0, "fallbacks": 0,
-        "emergencies": 0, "fault_steps": 10, "labels": 3,
+        "fallback_calls": 0, "emergencies": 0, "fault_steps": 10, "labels": 3,
         "detection": {"eligible": True, "detected": True, "first_inadmissible": 5,
                       "first_detection": 5, "late": False},
         "frr": None, "error": None,

@@ -276,18 +276,10 @@ def failures_table(records: list[Record]) -> Table:
                      "(no oracle-inadmissible faulty command) counts as no detection."))
 
 
-def _fallback_calls(r: Record) -> int:
-    """The fallback solves of a rollout. Records written before ``fallback_calls``
-    existed: every rejection without a replacement (all but ORCA's) called the fallback."""
-    if "fallback_calls" in r:
-        return int(r["fallback_calls"])
-    return 0 if r["monitor"] == "orca" else int(r["rejections"])
-
-
 def ms_per_fallback_call(records: list[Record]) -> Estimate:
     """The fallback's solve time per call, ms: the mean over rollouts that called it."""
-    return mean_interval([1e3 * float(r["timing"]["fallback_s"]) / _fallback_calls(r)
-                          for r in records if _fallback_calls(r) > 0])
+    return mean_interval([1e3 * float(r["timing"]["fallback_s"]) / int(r["fallback_calls"])
+                          for r in records if int(r["fallback_calls"]) > 0])
 
 
 def timing_table(records: list[Record]) -> Table:
