@@ -263,14 +263,19 @@ def _platform_values(x: _PlatformSymbols, outside: ca.SX | None = None
     # collision course; otherwise 1 / +0 = inf.
     times = ca.fmax(t_ahead - length, ca.logic_not(on_course)) / ca.if_else(on_course, closing, 0)
     ttc = ca.mmin(times)
-    edge = lane_w / 2 - width / 2
-    margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
+    margin = _road_margin(ey, p)
     # RSS's safe distance to every vehicle that can lead (rtaa.model.rss, the ego's
     # response: no acceleration during rho, then its tracking law's stop).
     d_min = rss_distance(ev, speed_low, p.response_time, 0.0, math.inf, p.max_braking, ca)
     spare = ca.if_else(leader, ahead - length - d_min, math.inf)
     safe = ca.if_else(p.safe_distance > 0, ca.mmin(spare), math.inf)
     return gap, ttc, margin, lane, safe, sure_x
+
+
+def _road_margin(ey: ca.SX, p: KernelParameters[ca.SX]) -> ca.SX:
+    """The ego's distance from the nearer road edge at lateral position `ey`."""
+    edge = p.lane_width / 2 - p.width / 2
+    return ca.fmin(ey + edge, (p.lanes - 1) * p.lane_width + edge - ey)
 
 
 def _verdict(gap: _Symbolic, ttc: _Symbolic, margin: _Symbolic, safe: _Symbolic,
@@ -333,10 +338,8 @@ def _block_verdict(blocks: int) -> ca.Function:
     p = KernelParameters.of(params)
     # sqrt is monotone, so the least of the blocks' gaps is the gap of the least square.
     gap, ttc, safe = ca.mmin(values[0, :]), ca.mmin(values[1, :]), ca.mmin(values[2, :])
-    ey, lane_w, lanes = successor[1], p.lane_width, p.lanes
-    edge = lane_w / 2 - p.width / 2
-    margin = ca.fmin(ey + edge, (lanes - 1) * lane_w + edge - ey)
-    lane = lane_of(ey, lane_w, lanes)
+    ey = successor[1]
+    margin, lane = _road_margin(ey, p), lane_of(ey, p.lane_width, p.lanes)
     code, value = _verdict(gap, ttc, margin, safe, params)
     return ca.Function("block_verdict", [successor, values, params],
                        [ca.cse(ca.vertcat(gap, ttc, margin, lane, code, value))])
@@ -827,14 +830,19 @@ class AdmissibilityKernel:
     def _load_head(self, inp: MonitorInput, command: tuple[float, float, float],
                    state: MissionState | None) -> None:
         # One write: inside an episode every numpy call starts cold.
-        ego = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel)
+        self._put_head(self._head_values(inp, command, state))
+
+    def _head_values(self, inp: MonitorInput, command: tuple[float, float, float],
+                     state: MissionState | None) -> tuple[float, ...]:
+        """The head buffer's numbers: the ego, the held-command flag and command, then,
+        for S_m, the time and z_t = `state`."""
+        values: tuple[float, ...] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, *command)
         if state is None or self.mission_summary is None:
-            self._put_head((*ego, *command))
-        else:
-            values = (*ego, *command, inp.time, *state.locations, *state.registers)
-            if len(values) != len(self._head):
-                raise ValueError("the mission state's components are not this mission's")
-            self._put_head(values)
+            return values
+        values = (*values, inp.time, *state.locations, *state.registers)
+        if len(values) != len(self._head):
+            raise ValueError("the mission state's components are not this mission's")
+        return values
 
     def _write_head(self, values: tuple[float, ...]) -> None:
         """The first numbers of the head buffer (the thin call path's ``put`` when there
@@ -869,12 +877,7 @@ class AdmissibilityKernel:
                state: MissionState | None = None) -> tuple[float, ...]:
         """`load` and `run` in one call: the thin path's ``call`` (head, others and the
         evaluation in C) when there is one. Raises as `load` does."""
-        head: tuple[float, ...] = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 1.0,
-                                   target_lane, target_speed)
-        if state is not None and self.mission_summary is not None:
-            head = (*head, inp.time, *state.locations, *state.registers)
-            if len(head) != len(self._head):
-                raise ValueError("the mission state's components are not this mission's")
+        head = self._head_values(inp, (1.0, target_lane, target_speed), state)
         return self._call(head, self._table(inp))
 
     def evaluate(self) -> None:

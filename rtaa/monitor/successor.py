@@ -172,9 +172,7 @@ class SuccessorSafeMonitor(_FailSafeMonitor):
             if isinstance(found, Violation):
                 return found, None
             state = found
-        kernel = self.kernel
-        if len(inp.others) > kernel.slots:
-            kernel = self._kernel_for(len(inp.others))
+        kernel = self._kernel_for(len(inp.others))
         # The world clips a command's speed to [0, highway-env's MAX_SPEED]; its lane
         # it executes one lane per period (inside the kernel). z_t for S_m, which runs
         # in the same call when compiled.
@@ -194,12 +192,7 @@ class SuccessorSafeMonitor(_FailSafeMonitor):
         platform_k = int(first_k) if self.checks_platform else 0
         if state is not None:
             last = platform_k - 1 if platform_k else self.horizon
-            # S_m compiled into the call: (first k outside S_m or 0, whether Python decides).
-            compiled = results[4:]
-            clear = last == 0 or (
-                bool(compiled) and compiled[1] == 0.0 and not 0 < compiled[0] <= last)
-            violation = None if clear else self._mission_check(kernel, inp, state, last,
-                                                                 compiled)
+            violation = self._mission_check(kernel, inp, state, last, results[4:])
             if violation is not None:
                 return violation, successors
         if not platform_k:
