@@ -2,6 +2,7 @@
 
 Usage: python bench/monitor_cost.py [--spec adjacent_early] [--states 200] [--repeat 5]
                                     [--horizons 1 2 4 6 8] [--vehicles 20 50] [--breakdown]
+                                    [--episodes N [--floor]]
 
 Decision states are real: the rule planner drives the shipped layout in
 highway-env with the given number of other vehicles (seeds 0, 1, ...) and every
@@ -25,6 +26,14 @@ time on the same decisions (judged afterwards: at milliseconds a decision, cold
 caches do not change its figure) and the ratio of the medians; and, for what the
 cold caches cost, each of those decisions taken again at once (the episode runs
 the first).
+
+`--floor` (with `--episodes`) prints what no decision can go under in the same
+episodes: two compiled calls through the decision's own thin call path
+(`rtaa.model.direct`), each timed before the decision at the same instants, cold
+and again at once: an empty call (the head and the others' table in, their sum
+out) and the prediction alone (the ego's H·F frames with the command held,
+`VehicleModel.frame_rollout`). Their episodes are separate runs, so that neither
+warms the decisions of the figures above.
 """
 
 from __future__ import annotations
@@ -37,9 +46,12 @@ import time
 from pathlib import Path
 from typing import cast
 
+import casadi as ca
 import numpy as np
 
+from rtaa.model.codegen import compile_library
 from rtaa.model.command import Command
+from rtaa.model.compiled import model_config, shared_model
 from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import Decision
@@ -135,6 +147,62 @@ def in_episodes(mission: Mission, episodes: int, traffic: str
     return elapsed, again, judged
 
 
+def floor_probes(mission: Mission, horizon: int) -> dict[str, object]:
+    """The floor's two compiled calls, bound to buffers through the thin call path
+    (``Bound.call(head, table)``, as `AdmissibilityKernel.decide` calls its kernel):
+    "empty call" and "prediction alone" (see `--floor`)."""
+    config = model_config(mission)
+    slots = max(mission.traffic.vehicles, 1)
+    head, others = ca.MX.sym("head", 8), ca.MX.sym("others", slots, 5)
+    frames = horizon * config.frames_per_step
+    held = ca.repmat(head[6:8], 1, frames)
+    rollout = shared_model(config).frame_rollout(frames)(head[:5], held)[0]
+    outputs = {
+        "empty call": ca.sum1(head) + ca.sum1(ca.sum2(others)),
+        "prediction alone": ca.sum2(rollout[0, :]),
+    }
+    probes: dict[str, object] = {}
+    for name, output in outputs.items():
+        function = ca.Function(f"floor_{name.replace(' ', '_')}", [head, others], [output])
+        library = compile_library(function)
+        if library.entry is None:
+            raise SystemExit("--floor needs the thin call path (the interpreter's C headers)")
+        buffers = (np.zeros(8), np.zeros((5, slots)))
+        probes[name] = library.entry.Bound(buffers, (np.zeros(1),), (0,), 0, 1,
+                                           (1e9, 0.0, 0.0, 0.0, 0.0))
+    return probes
+
+
+def floor_in_episodes(mission: Mission, episodes: int, traffic: str, probe: object
+                      ) -> tuple[list[float], list[float]]:
+    """µs of `probe`'s call before each decision of `episodes` guarded episodes (as
+    `in_episodes`), and of the same call again at once."""
+    cold, warm = [], []
+    decide = SuccessorSafeMonitor.decide
+    call = probe.call  # type: ignore[attr-defined]
+
+    def probed(monitor: SuccessorSafeMonitor, inp: MonitorInput, u: Command) -> Decision:
+        head = (inp.x, inp.y, inp.heading, inp.speed, inp.fuel, 1.0, u.target_lane,
+                u.target_speed)
+        start = time.perf_counter_ns()
+        call(head, inp.others.table)
+        middle = time.perf_counter_ns()
+        call(head, inp.others.table)
+        end = time.perf_counter_ns()
+        cold.append((middle - start) / 1e3)
+        warm.append((end - middle) / 1e3)
+        return decide(monitor, inp, u)
+
+    SuccessorSafeMonitor.decide = probed  # type: ignore[method-assign]
+    try:
+        for seed in range(episodes):
+            run_episode(mission, RunSettings(seed=seed, monitor="rtaa", horizon=4,
+                                             traffic=traffic, fallback="conservative"))
+    finally:
+        SuccessorSafeMonitor.decide = decide  # type: ignore[method-assign]
+    return cold, warm
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spec", default="adjacent_early")
@@ -145,6 +213,7 @@ def main() -> None:
     parser.add_argument("--traffic", default=DEFAULT_TRAFFIC)
     parser.add_argument("--breakdown", action="store_true")
     parser.add_argument("--episodes", type=int, default=0)
+    parser.add_argument("--floor", action="store_true")
     args = parser.parse_args()
     base = load_mission(SPECS / f"{args.spec}.mission")
     print(f"spec {args.spec}, traffic model {args.traffic}, {args.states} decision states "
@@ -183,6 +252,12 @@ def main() -> None:
                   f"{statistics.median(slow) / statistics.median(taken):.0f}")
             print(f" 4 {vehicles:>4} | the same decisions again at once (caches warm): median "
                   f"{statistics.median(again):.1f} µs, p99 {percentile(again, 99):.1f} µs")
+            if args.floor:
+                for name, probe in floor_probes(mission, 4).items():
+                    cold, warm = floor_in_episodes(mission, args.episodes, args.traffic, probe)
+                    print(f" 4 {vehicles:>4} | floor, {name} at the same instants: median "
+                          f"{statistics.median(cold):.1f} µs, p99 {percentile(cold, 99):.1f} µs"
+                          f" | again at once: median {statistics.median(warm):.1f} µs")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
