@@ -28,12 +28,14 @@ cold caches cost, each of those decisions taken again at once (the episode runs
 the first).
 
 `--floor` (with `--episodes`) prints what no decision can go under in the same
-episodes: two compiled calls through the decision's own thin call path
+episodes: three compiled calls through the decision's own thin call path
 (`rtaa.model.direct`), each timed before the decision at the same instants, cold
 and again at once: an empty call (the head and the others' table in, their sum
-out) and the prediction alone (the ego's H·F frames with the command held,
-`VehicleModel.frame_rollout`). Their episodes are separate runs, so that neither
-warms the decisions of the figures above.
+out); the prediction alone (the ego's H·F frames with the command held,
+`VehicleModel.frame_rollout`); and the prediction with S_p at every frame against
+one vehicle (`AdmissibilityKernel.least_work`: what the most common decision, one
+relevant vehicle, computes at least). Their episodes are separate runs, so that
+none warms the decisions of the figures above.
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ import numpy as np
 
 from rtaa.model.codegen import compile_library
 from rtaa.model.command import Command
-from rtaa.model.compiled import model_config, shared_model
+from rtaa.model.compiled import shared_model
 from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.model.state import MonitorInput
 from rtaa.monitor.base import Decision
@@ -148,22 +150,24 @@ def in_episodes(mission: Mission, episodes: int, traffic: str
 
 
 def floor_probes(mission: Mission, horizon: int) -> dict[str, object]:
-    """The floor's two compiled calls, bound to buffers through the thin call path
+    """The floor's compiled calls, bound to buffers through the thin call path
     (``Bound.call(head, table)``, as `AdmissibilityKernel.decide` calls its kernel):
-    "empty call" and "prediction alone" (see `--floor`)."""
-    config = model_config(mission)
-    slots = max(mission.traffic.vehicles, 1)
+    "empty call", "prediction alone" and "prediction + S_p, 1 vehicle" (see `--floor`)."""
+    kernel = SuccessorSafeMonitor(mission, horizon=horizon).kernel
+    config, slots = kernel.config, kernel.slots
     head, others = ca.MX.sym("head", 8), ca.MX.sym("others", slots, 5)
     frames = horizon * config.frames_per_step
     held = ca.repmat(head[6:8], 1, frames)
     rollout = shared_model(config).frame_rollout(frames)(head[:5], held)[0]
-    outputs = {
-        "empty call": ca.sum1(head) + ca.sum1(ca.sum2(others)),
-        "prediction alone": ca.sum2(rollout[0, :]),
+    functions = {
+        "empty call": ca.Function("floor_empty_call", [head, others],
+                                  [ca.sum1(head) + ca.sum1(ca.sum2(others))]),
+        "prediction alone": ca.Function("floor_prediction", [head, others],
+                                        [ca.sum2(rollout[0, :])]),
+        "prediction + S_p, 1 vehicle": kernel.least_work(),
     }
     probes: dict[str, object] = {}
-    for name, output in outputs.items():
-        function = ca.Function(f"floor_{name.replace(' ', '_')}", [head, others], [output])
+    for name, function in functions.items():
         library = compile_library(function)
         if library.entry is None:
             raise SystemExit("--floor needs the thin call path (the interpreter's C headers)")

@@ -116,6 +116,25 @@ def test_successor_values_of_the_relevant_vehicles_are_exact_wherever_they_break
         assert np.all(found[~broken] >= limit)
 
 
+@requires("violated", "kept")
+@given(data=st.data())
+def test_least_work_judges_one_vehicle_as_the_kernel_does(data):
+    # The floor bench/monitor_cost.py --floor times must be a decision's own work: with
+    # one other vehicle, its verdict is the kernel's (first violated k plus its value).
+    mission = data.draw(st.sampled_from(SHIPPED) | missions())
+    bounds = data.draw(st.integers(0, len(BOUNDS) - 1))
+    inp, u_nom = data.draw(monitor_inputs(mission)), data.draw(commands(mission))
+    o = inp.others
+    one = OtherVehicles(o.x[:1], o.y[:1], o.vx[:1], o.speed[:1], o.heading[:1], o.lane[:1])
+    inp = dataclasses.replace(inp, others=one)
+    k = kernel(mission, bounds)
+    k.load(inp, u_nom.target_lane, u_nom.target_speed)
+    k.evaluate()
+    least = k.least_work()(k._head, k._others.T)
+    ran("violated" if k.summary[0] else "kept")
+    assert float(least) == k.summary[0] + k.summary[3]
+
+
 def test_a_rule_on_gap_or_ttc_makes_the_monitor_compute_them_against_every_vehicle():
     by_name = {m.name: m for m in SHIPPED}
     tour, plain = by_name["tour"], by_name["adjacent_early"]

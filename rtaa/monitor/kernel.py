@@ -883,3 +883,27 @@ class AdmissibilityKernel:
     def evaluate(self) -> None:
         """Run the Function on the loaded buffers (`run`, its values left in the outputs)."""
         self.run()
+
+    def least_work(self) -> ca.Function:
+        """The least any of this kernel's decisions computes, for the floor that
+        `bench/monitor_cost.py --floor` measures: the prediction of a held command and S_p
+        at every frame against one vehicle, the others' first (the most common case
+        is one relevant vehicle), with no choice of vehicles, region entries or S_m:
+        (head[8] as the kernel's, others[slots×5]) → the first violated frame's k plus its
+        value."""
+        cfg = self.config
+        frames_per_step, dt = cfg.frames_per_step, cfg.frame_dt
+        n_frames = self.horizon * frames_per_step
+        head, others = ca.MX.sym("head", _HEAD), ca.MX.sym("others", self.slots, 5)
+        scalars = ca.MX(ca.DM(self._params[:_SCALARS]))
+        commands = ca.repmat(head[6:8], 1, n_frames)
+        prediction = _prediction_period(shared_model(cfg)).mapaccum("prediction", self.horizon)
+        _, frames, lanes_row = prediction(head[:5], commands)
+        traffic = _traffic(others[:1, :], head[:5], scalars)
+        tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
+        speeds = frames[3, :]
+        decel = (ca.horzcat(head[3], speeds[:, : n_frames - 1]) - speeds) / dt
+        step = _platform_step(1).map("platform", "serial", n_frames, [4, 5], [])
+        values = step(frames, tau, lanes_row, decel, traffic, scalars)
+        first = _first_violation(values[4, :], values[5, :], frames_per_step)
+        return ca.Function("least_work", [head, others], [first[0] + first[2]])
