@@ -198,6 +198,39 @@ def test_a_results_directory_of_other_settings_is_refused(serial: Path, tmp_path
         run_campaign(other, tmp_path, SerialExecutor())
 
 
+def test_a_results_directory_names_specs_by_file_name_and_resumes_on_another_path(
+        serial: Path, tmp_path: Path) -> None:
+    # Where a spec was read is the machine's: the records, campaign.json and a resume
+    # elsewhere know the spec by its file name and its text.
+    settings = json.loads((serial / "campaign.json").read_text())
+    assert settings["specs"].keys() == {"short.mission"}
+    assert settings["grid"]["specs"] == ["short.mission"]
+    assert {r["spec"] for r in load_records(serial / ROLLOUTS)} == {"short.mission"}
+    moved = tmp_path / "elsewhere" / "short.mission"
+    moved.parent.mkdir()
+    moved.write_text(Path(SHORT).read_text())
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("campaign.json", ROLLOUTS):
+        (out / name).write_text((serial / name).read_text())
+    run = run_campaign(dataclasses.replace(SMALL, specs=(str(moved),)), out, SerialExecutor())
+    assert run.ran == 0
+    moved.write_text(Path(SHORT).read_text() + "\n# edited\n")
+    with pytest.raises(CampaignError, match=r"another version of short\.mission"):
+        run_campaign(dataclasses.replace(SMALL, specs=(str(moved),)), out, SerialExecutor())
+
+
+def test_a_directory_that_keyed_specs_by_path_still_refuses_another_version(
+        serial: Path, tmp_path: Path) -> None:
+    settings = json.loads((serial / "campaign.json").read_text())
+    settings["specs"] = {f"/elsewhere/{n}": d for n, d in settings["specs"].items()}
+    (tmp_path / "campaign.json").write_text(json.dumps(settings))
+    edited = tmp_path / "short.mission"
+    edited.write_text(Path(SHORT).read_text() + "\n# edited\n")
+    with pytest.raises(CampaignError, match=r"another version of short\.mission"):
+        run_campaign(dataclasses.replace(SMALL, specs=(str(edited),)), tmp_path, SerialExecutor())
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -72,12 +72,16 @@ class CampaignRun:
 
 
 def _settings(campaign: Campaign, sources: list[SpecSource]) -> dict[str, Any]:
+    """``campaign.json``'s settings. Specs are named by their file names (`SpecSource.name`),
+    so that a results directory means the same on every machine."""
+    grid = {k: list(v) if isinstance(v, tuple) else v
+            for k, v in dataclasses.asdict(campaign).items()}
+    grid["specs"] = [s.name for s in sources]
     return {
         "traffic": campaign.traffic,
         "onset": list(campaign.onset),
-        "specs": {s.path: s.digest for s in sources},
-        "grid": {k: list(v) if isinstance(v, tuple) else v
-                 for k, v in dataclasses.asdict(campaign).items()},
+        "specs": {s.name: s.digest for s in sources},
+        "grid": grid,
     }
 
 
@@ -91,11 +95,13 @@ def _check_settings(out: Path, settings: dict[str, Any]) -> None:
                 raise CampaignError(
                     f"{out} holds a campaign run with {name} {old.get(name)!r}, not "
                     f"{settings[name]!r}: choose another --out, or remove {out}")
-        changed = [p for p, d in settings["specs"].items() if old["specs"].get(p, d) != d]
+        # Directories written before specs were named by file name keyed them by path.
+        recorded = {Path(p).name: d for p, d in old["specs"].items()}
+        changed = [p for p, d in settings["specs"].items() if recorded.get(p, d) != d]
         if changed:
             raise CampaignError(f"{out} holds records of another version of "
                                 f"{', '.join(changed)}: choose another --out, or remove {out}")
-        settings = {**settings, "specs": {**old["specs"], **settings["specs"]}}
+        settings = {**settings, "specs": {**recorded, **settings["specs"]}}
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
     tmp.replace(path)

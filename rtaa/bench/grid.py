@@ -73,6 +73,13 @@ class SpecSource:
     """Its source."""
 
     @property
+    def name(self) -> str:
+        """The file's name without its directory: what records and ``campaign.json`` call
+        it (a campaign's specs never share one; where the file was read is the machine's,
+        not the result's)."""
+        return Path(self.path).name
+
+    @property
     def digest(self) -> str:
         """A short hash of the source: part of every rollout's identity."""
         return hashlib.sha256(self.text.encode()).hexdigest()[:12]

@@ -12,7 +12,8 @@ deadline is recorded, not enforced (`RunSettings.deadline`), so a record
 depends on its key alone, never on the machine's load: ``timing.deadline_misses``
 counts the solves that overran the spec's deadline.
 
-A record's fields, besides the key's (see the README for the metrics):
+A record's fields, besides the key's (its ``spec`` is the file's name,
+`SpecSource.name`; see the README for the metrics):
 ``success``, ``cause``, ``steps``, ``collision``, ``restricted`` (the ego
 entered a restricted region), ``platform_violation`` (a collision, leaving the
 road, or a decision state outside an S_p limit, measured exactly),
@@ -150,7 +151,7 @@ def _describe(job: RolloutJob, method: Method, mission: Mission | None) -> dict[
         "traffic": job.traffic if method.predicts else None,
         "horizon": horizon if method.predicts else None,
         "ablation": key.horizon is not None,
-        "spec": key.spec,
+        "spec": job.source.name,
         "mission": None if mission is None else mission.name,
         "spec_hash": job.source.digest,
         "schedule": key.schedule,
