@@ -46,9 +46,10 @@ ego-inadmissible and others-only states, each accepted / rejected),
 FRR = rejected admissible / admissible, FAR = accepted ego-inadmissible /
 ego-inadmissible with the number of ego-inadmissible states behind it, and the
 accepted others-only commands (a count, in neither rate). Then every false accept
-of ``rtaa`` at H = `--list-horizon` (4) with its state: layout, schedule, density,
-seed, decision step, the ego's x, lane and speed, the command, the violation, the
-vehicle involved (index, x, lane, speed at the decision) and who is responsible.
+of ``rtaa`` with its state, at H = `--list-horizon` (4) and at any other H that has
+one: layout, schedule, density, seed, decision step, the ego's x, lane and speed,
+the command, the violation, the vehicle involved (index, x, lane, speed at the
+decision) and who is responsible.
 Target for the default traffic model at H = 4 (issue 10): FAR 0 and FRR ≤ 0.02.
 The default run (one round: 42 episodes, ≈ 1,250 states) needs ≈ 13 CPU-minutes,
 ≈ 7 min with 2 workers on 2 otherwise idle cores (estimated from shorter runs; the
@@ -276,11 +277,15 @@ def _finding(finding: Finding | None, j: Judged) -> str:
     return f"{finding.violation}{vehicle}, responsible {who}"
 
 
-def print_false_accepts(judged: list[Judged], traffic: list[str], horizon: int) -> None:
-    """Every ego-inadmissible command ``rtaa`` accepts at `horizon`, with its state."""
-    for model in traffic:
+def print_false_accepts(judged: list[Judged], traffic: list[str], horizons: list[int],
+                        listed: int) -> None:
+    """Every ego-inadmissible command ``rtaa`` accepts, with its state: at `listed` (a
+    count of none too) and at each other H of `horizons` that has one."""
+    for model, horizon in ((m, h) for m in traffic for h in horizons):
         name = monitor_name("rtaa", model, horizon)
         wrong = [j for j in judged if j.accepted[name] and j.category(horizon) == "ego"]
+        if not wrong and horizon != listed:
+            continue
         print(f"\nfalse accepts of rtaa {model} at H={horizon}: {len(wrong)}")
         for j in wrong:
             label = j.label.within(horizon)
@@ -365,7 +370,7 @@ def main() -> None:
     print_table(judged, args.horizons, args.traffic)
     print()
     print_violations(judged, args.list_horizon)
-    print_false_accepts(judged, args.traffic, args.list_horizon)
+    print_false_accepts(judged, args.traffic, args.horizons, args.list_horizon)
     print_reasons(judged, args.traffic, args.horizons)
 
 
