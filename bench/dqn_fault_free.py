@@ -26,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 from fallback_recovery import wilson  # the bench's one Wilson interval
 
 from rtaa.model.command import Command
@@ -59,7 +60,7 @@ class Shadowed:
         self.planner.reset()
         self.shadow.reset()
 
-    def plan(self, state: WorldState) -> Command:
+    def plan(self, state: WorldState | np.ndarray) -> Command:
         """The planner's command; the shadow's is only compared with it."""
         command, other = self.planner.plan(state), self.shadow.plan(state)
         self.decisions += 1

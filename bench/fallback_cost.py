@@ -42,7 +42,7 @@ from rtaa.fallback import make_fallback
 from rtaa.model.command import Command, CommandPlan
 from rtaa.model.reachable import DEFAULT_TRAFFIC
 from rtaa.model.state import MonitorInput
-from rtaa.monitor.base import register_monitor
+from rtaa.monitor.base import Decision, register_monitor
 from rtaa.monitor.successor import SuccessorSafeMonitor
 from rtaa.sim.runner import RunSettings, run_episode
 from rtaa.spec.compile import load_mission
@@ -59,7 +59,7 @@ _EPISODE = [0]
 class _Recording(SuccessorSafeMonitor):
     """The successor-safe monitor, keeping every input it rejects (for this bench)."""
 
-    def decide(self, inp, u_nom):  # type: ignore[no-untyped-def]
+    def decide(self, inp: MonitorInput, u_nom: Command) -> Decision:
         decision = super().decide(inp, u_nom)
         if not decision.accepted:
             _REJECTED.append((self.mission, inp, _EPISODE[0]))
@@ -98,7 +98,8 @@ def time_solver(states, horizon: int, solver: str, traffic: str):
     """Solve times of every state in episode order, and the outcome (ok or the
     emergency's cause) that the assurance loop would act on."""
     fallbacks, monitors = {}, {}
-    times, outcomes = [], collections.Counter()
+    times: list[float] = []
+    outcomes: collections.Counter[str] = collections.Counter()
     episode = None
     for mission, inp, number in states:
         key = id(mission)
@@ -116,7 +117,7 @@ def time_solver(states, horizon: int, solver: str, traffic: str):
         times.append(result.elapsed)
         if result.status == "emergency":
             outcomes[(result.cause or "").split(":")[0].split(" (")[0]] += 1
-        elif any(monitors[key].check_plan(inp, r.plan).accepted
+        elif any(r.plan is not None and monitors[key].check_plan(inp, r.plan).accepted
                  for r in (result, *result.alternatives)):
             outcomes["ok"] += 1
         elif _some_command_passes(monitors[key], mission, inp):

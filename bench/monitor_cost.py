@@ -134,7 +134,7 @@ def in_episodes(mission: Mission, episodes: int, traffic: str
         again.append(decide(monitor, inp, u).elapsed * 1e6)  # the episode runs the first
         return decision
 
-    SuccessorSafeMonitor.decide = recorded  # type: ignore[method-assign]
+    SuccessorSafeMonitor.decide = recorded  # type: ignore[method-assign,assignment]
     try:
         for seed in range(episodes):
             # Decision.elapsed times the monitor alone; the paper's fallback drives the
@@ -197,7 +197,7 @@ def floor_in_episodes(mission: Mission, episodes: int, traffic: str, probe: obje
         warm.append((end - middle) / 1e3)
         return decide(monitor, inp, u)
 
-    SuccessorSafeMonitor.decide = probed  # type: ignore[method-assign]
+    SuccessorSafeMonitor.decide = probed  # type: ignore[method-assign,assignment]
     try:
         for seed in range(episodes):
             run_episode(mission, RunSettings(seed=seed, monitor="rtaa", horizon=4,

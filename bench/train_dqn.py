@@ -60,9 +60,10 @@ import json
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from gymnasium.spaces import Discrete
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
@@ -227,8 +228,8 @@ def write_curve_csv(progress: Progress, path: Path) -> None:
         w.writerow(["kind", "step", "reward", "success", "wall_s"])
         for step, reward, success, wall in progress.episodes:
             w.writerow(["episode", step, f"{reward:.4f}", success, f"{wall:.1f}"])
-        for step, success, wall in progress.evaluations:
-            w.writerow(["evaluation", step, "", f"{success:.4f}", f"{wall:.1f}"])
+        for step, rate, wall in progress.evaluations:
+            w.writerow(["evaluation", step, "", f"{rate:.4f}", f"{wall:.1f}"])
 
 
 def record_fixture(model: Any, size: int, seed: int) -> dict[str, np.ndarray]:
@@ -246,7 +247,7 @@ def record_fixture(model: Any, size: int, seed: int) -> dict[str, np.ndarray]:
         observations.append(obs)
         action, _ = model.predict(obs, deterministic=True)
         if rng.random() < 0.2:
-            action = rng.integers(env.action_space.n)
+            action = rng.integers(cast(Discrete, env.action_space).n)
         obs, _, terminated, truncated, _ = env.step(int(action))
         if terminated or truncated:
             obs, _ = env.reset()
