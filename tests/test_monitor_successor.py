@@ -332,6 +332,28 @@ def test_rejects_a_lane_change_into_a_stopped_car_between_two_successors(traffic
             assert judge.decide(inp, Command(1, 22.0)).accepted
 
 
+@pytest.mark.parametrize("horizon", [
+    pytest.param(1, marks=pytest.mark.xfail(strict=True, reason=(
+        "open defect: the follower of a lane the ego cuts into is bounded only over the "
+        "committed period, and exempt from the next decision on; RSS also asks the cut-in "
+        "to leave that follower its safe distance, which is not checked"))),
+    2, 4,
+])
+def test_rejects_a_cut_in_that_leaves_the_new_follower_no_room_to_stop(horizon):
+    # bench/monitor_soundness.py --first-seed 1000 found it: the ego in lane 1 at 18 m/s
+    # brakes to 0 into lane 0, 16.6 m ahead of a car at 16.6 m/s. The cut-in survives the
+    # period it commits to, but the car, ≈ 10 m behind an ego at ≈ 3 m/s, needs ≈ 22 m to
+    # stop at highway-env's 6 m/s²: at the next decision it is a follower in the ego's
+    # lane, exempt, and it passes within 1.40 m of the ego (gap limit 1.5 m).
+    mission = load_mission(SPECS / "adjacent_early.mission")
+    follower = OtherVehicles.from_rows([(100.0 - 16.6, 0.0, 16.57, 16.57, 0.0, 0)])
+    inp = situation(mission, 100.0, 1, others=follower, speed=18.17)
+    for judge in (SuccessorSafeMonitor(mission, horizon=horizon, jit=False),
+                  NumpyReferenceMonitor(mission, horizon=horizon)):
+        assert not judge.decide(inp, Command(0, 0.0)).accepted
+        assert judge.decide(inp, Command(1, 18.17)).accepted  # staying in lane is fine
+
+
 # --- a predicted success ends the check ----------------------------------------------
 
 
