@@ -67,7 +67,10 @@ class Traffic:
         )  # fmt: skip
         period = fallback.config.step_duration
         road = fallback.mission.road
-        sets = predicted_sets(chosen, inp.y, times, road, fallback.traffic, period)
+        sets = predicted_sets(chosen, inp.y, times, road, fallback.traffic, period,
+                              ego_x=inp.x, ego_speed=inp.speed,
+                              length=fallback.mission.vehicle.length,
+                              frame_dt=fallback.config.frame_dt)
         self.side = np.where(chosen.x > inp.x, 1.0, -1.0)
         self.side[0] = 1.0
         """+1 ahead (centre ahead of the ego's), −1 behind."""

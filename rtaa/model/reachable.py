@@ -90,6 +90,27 @@ to the successor-safe check. Its assumptions, each checked against highway-env
    prediction, not a bound. The monitor decides again at τ = Δ, with the
    vehicles as they then are.
 
+**`TRAFFIC_MODELS["rss-cutin"]`** adds RSS's rear-vehicle rule both ways
+(`follower_distance`), where 3 trusted a follower by its lane alone:
+
+3'. *A follower answers for its distance only while it has it.* A follower in the
+   ego's lane is exempt only if, at the decision instant, it is at least its RSS
+   safe distance behind the ego (`rtaa.model.rss`, the follower as the rear
+   vehicle: it responds within one simulation frame, as highway-env's IDM does,
+   accelerating by at most a_max meanwhile, then brakes at b, behind an ego braking
+   by at most b). One without it may be there because the ego cut in, which the
+   monitor cannot tell from one state: it is bounded like any other vehicle.
+7. *A cut-in leaves the new follower its distance.* At every predicted frame the
+   ego keeps that RSS distance to every vehicle surely behind it whose lane, at the
+   decision instant, is not the ego's and whose band the frame is in or drives
+   toward, taken at its highest speed then.
+
+These fix the false accept bench/monitor_soundness.py found on unseen seeds (H = 1:
+a cut-in in front of a much faster car survives its own period, and the car was
+then an exempt follower). A vehicle at the ego's speed needs about 2 m (20 m/s,
+15 Hz), far less than IDM's own headway, so lane keeping and ordinary lane changes
+are judged as under "rss".
+
 Under 1–5, "accepted" implies: over the period the ego commits to, the ego
 causes no collision and keeps the gap and road margin at every frame against
 every behaviour of traffic within the bounds — collisions and gaps that a
@@ -113,7 +134,7 @@ import numpy.typing as npt
 
 from rtaa.errors import ConfigError, UnknownName
 from rtaa.model.platform import lane_index
-from rtaa.model.rss import RssParams, ego_response
+from rtaa.model.rss import RssParams, ego_response, safe_longitudinal_distance
 from rtaa.model.state import OtherVehicles
 
 __all__ = [
@@ -159,6 +180,13 @@ class TrafficBounds:
     """Judge TTC against the vehicles' observed motion (constant velocity, `NOMINAL`)
     rather than these bounds: TTC measures the closing rate the ego commands, and a
     leader's braking within the bounds is the safe distance's to answer."""
+    follower_distance: bool = False
+    """RSS's rear-vehicle rule both ways: a follower in the ego's lane is exempt only
+    while it has its safe distance behind the ego (RSS Definition 1 with the follower as
+    the rear vehicle: one simulation frame to respond, `max_acceleration` during it,
+    then braking at `max_braking`, behind the ego braking at most `max_braking`); and
+    the ego leaves that distance to every vehicle behind it in a lane it drives into
+    (the cut-in's responsibility)."""
 
     def __post_init__(self) -> None:
         for name in ("max_acceleration", "max_braking", "lateral_speed", "lateral_offset",
@@ -177,6 +205,15 @@ class TrafficBounds:
         tracking law's time constant `tau_acc`, s); None without `safe_distance`."""
         return ego_response(tau_acc, self.max_braking) if self.safe_distance else None
 
+    def rear_response(self, frame_dt: float) -> RssParams | None:
+        """RSS parameters of a traffic vehicle as the rear one (`follower_distance`): it
+        responds within one simulation frame of `frame_dt` s, accelerating by at most
+        `max_acceleration` meanwhile, then brakes at `max_braking`, behind a front
+        vehicle braking at most `max_braking`; None without `follower_distance`."""
+        if not self.follower_distance:
+            return None
+        return RssParams(frame_dt, self.max_acceleration, self.max_braking, self.max_braking)
+
     def bounded_time(self, period: float) -> float:
         """How long (s) the bounds hold for decision periods of `period` s (inf: always)."""
         return math.inf if self.bounded_periods is None else self.bounded_periods * period
@@ -194,10 +231,15 @@ TRAFFIC_MODELS: dict[str, TrafficBounds] = {
         lateral_speed=0.0, lateral_offset=0.0, bounded_periods=1, responsible_only=True,
         safe_distance=True, observed_ttc=True,
     ),
+    "rss-cutin": TrafficBounds(
+        lateral_speed=0.0, lateral_offset=0.0, bounded_periods=1, responsible_only=True,
+        safe_distance=True, observed_ttc=True, follower_distance=True,
+    ),
     "highway-env": TrafficBounds(),
     "nominal": NOMINAL,
 }
-"""Named traffic models: ``"rss"`` (responsibility-aware, the default),
+"""Named traffic models: ``"rss"`` (responsibility-aware, the default), ``"rss-cutin"``
+(rss with RSS's rear-vehicle rule both ways, 3' and 7 of the module docstring),
 ``"highway-env"`` (every vehicle's worst case over the whole horizon: sound for
 its IDM/MOBIL traffic) and ``"nominal"`` (constant velocity in the lane: not sound)."""
 
@@ -234,6 +276,12 @@ class ReachableSets:
     """Per vehicle (shape (1, M) or, per instant, (K, M); bool): a follower the ego is
     not responsible for — left out wherever its set lies surely behind the ego. None:
     none is."""
+    cut_in: npt.NDArray[np.bool_] | None = None
+    """Per vehicle (shape (1, M); bool), with `TrafficBounds.follower_distance`: in a lane
+    other than the ego's at the decision instant, so that the ego driving into its band
+    cuts in, and owes it its RSS distance wherever it is surely behind (`rear`)."""
+    rear: RssParams | None = None
+    """The traffic's RSS parameters as the rear vehicle (`TrafficBounds.rear_response`)."""
 
     @classmethod
     def exact(cls, others: OtherVehicles) -> ReachableSets:
@@ -253,7 +301,7 @@ class ReachableSets:
             exempt = exempt[part]
         return ReachableSets(
             self.x_low[part], self.x_high[part], self.y_low[part], self.y_high[part],
-            self.speed_low[part], self.speed_high[part], exempt,
+            self.speed_low[part], self.speed_high[part], exempt, self.cut_in, self.rear,
         )
 
     def braked_by(self, deceleration: npt.ArrayLike, bounds: TrafficBounds) -> ReachableSets:
@@ -350,21 +398,36 @@ def progress_share(speed: npt.ArrayLike, until: npt.ArrayLike, bounds: TrafficBo
 
 def predicted_sets(
     others: OtherVehicles, ego_y: float, times: npt.ArrayLike, road: Any, bounds: TrafficBounds,
-    period: float,
+    period: float, *, ego_x: float = math.nan, ego_speed: float = math.nan,
+    length: float = 0.0, frame_dt: float = 0.0,
 ) -> ReachableSets:
     """The traffic model's sets of `others` at `times` (s after the decision): bounded
     for the decision periods of `period` s it commits to, with the followers in the
     lane of the ego (at lateral position `ego_y`) exempt when it exempts them.
 
+    With `follower_distance` a follower is exempt only while it has its RSS distance
+    behind the ego (at `ego_x`, `ego_speed`; vehicles `length` long; the traffic responds
+    within a frame of `frame_dt` s), and the vehicles of the other lanes are marked
+    `ReachableSets.cut_in`.
+
     `road` is read by attribute (`speed_limit`, `lane_width`, `lanes`: a
     `rtaa.spec.mission.Road`), since the model's room does not import the spec.
     """
-    exempt = None
+    exempt = cut_in = None
+    rear = bounds.rear_response(frame_dt) if bounds.follower_distance else None
+    own = lane_index(ego_y, road.lane_width, road.lanes)
+    lanes = lane_index(np.asarray(others.y, dtype=float), road.lane_width, road.lanes)
     if bounds.responsible_only:
-        own = lane_index(ego_y, road.lane_width, road.lanes)
-        lanes = lane_index(np.asarray(others.y, dtype=float), road.lane_width, road.lanes)
         exempt = lanes == own
-    return reachable_sets(others, times, road.speed_limit, bounds, period, exempt)
+        if rear is not None:
+            speed = np.maximum(np.asarray(others.speed, dtype=float), 0.0)
+            distance = ego_x - np.asarray(others.x, dtype=float) - length
+            needed = safe_longitudinal_distance(speed, max(ego_speed, 0.0), rear)
+            exempt = exempt & (distance >= needed)
+    if rear is not None:
+        cut_in = (lanes != own).reshape(1, -1)
+    sets = reachable_sets(others, times, road.speed_limit, bounds, period, exempt)
+    return dataclasses.replace(sets, cut_in=cut_in, rear=rear)
 
 
 def ttc_sets(

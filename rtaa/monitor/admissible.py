@@ -166,6 +166,14 @@ def _worst_safe_distance(
     headway = sets.x_low - ex - mission.vehicle.length
     d_min = safe_longitudinal_distance(ev, sets.speed_low, rss)
     values = np.where(counts & (sets.x_high > ex), headway - d_min, np.inf)
+    if sets.cut_in is not None and sets.rear is not None:
+        # A cut-in leaves every vehicle surely behind it in a band it drives into its
+        # RSS distance (the vehicle as the rear, at its highest speed).
+        behind = ex - sets.x_high
+        rear = safe_longitudinal_distance(sets.speed_high, np.maximum(ev, 0.0), sets.rear)
+        owed = sets.cut_in & counts & (behind >= 0)
+        values = np.minimum(values, np.where(owed, behind - mission.vehicle.length - rear,
+                                             np.inf))
     return np.min(values, axis=-1, initial=np.inf)
 
 
@@ -239,7 +247,10 @@ def predicted_sets(
     """`rtaa.model.reachable.predicted_sets` of the other vehicles (`inp`'s, or
     `others`) around the ego of `inp` on `mission`'s road."""
     vehicles = inp.others if others is None else others
-    return reachable_predicted_sets(vehicles, inp.y, times, mission.road, bounds, period)
+    return reachable_predicted_sets(
+        vehicles, inp.y, times, mission.road, bounds, period, ego_x=inp.x, ego_speed=inp.speed,
+        length=mission.vehicle.length, frame_dt=1 / mission.simulation.frequency,
+    )
 
 
 def platform_violation(

@@ -119,16 +119,26 @@ def _executable_lane(y: ca.SX, lane: ca.SX, config: ModelConfig) -> ca.SX:
 
 
 # Columns of the per-vehicle table `_traffic` makes once per evaluation.
-_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT, _OBSERVED, _VX = range(9)
-_COLUMNS = 9
+_X, _Y, _V, _CAP, _T_STOP, _T_CAP, _EXEMPT, _OBSERVED, _VX, _CUT_IN = range(10)
+_COLUMNS = 10
+
+
+def _rear_distance(v_rear: _Symbolic, v_front: _Symbolic, p: KernelParameters[_Symbolic]
+                   ) -> _Symbolic:
+    """RSS's d_min with a traffic vehicle as the rear (`TrafficBounds.follower_distance`)."""
+    return rss_distance(v_rear, v_front, p.traffic_response, p.max_acceleration,
+                        p.max_braking, p.max_braking, ca)
 
 
 def _traffic_row() -> ca.Function:
     """What the reachable sets need of one vehicle and no frame changes:
-    (other[5], ego[5], params) → row[9] = x, y, speed v, v_cap, time to a standstill
+    (other[5], ego[5], params) → row[10] = x, y, speed v, v_cap, time to a standstill
     under full braking, time to v_cap under full acceleration, exempt (1: a follower in
-    the ego's lane at the decision instant, when the model exempts them), the observed
-    course vx / v, and the observed vx."""
+    the ego's lane at the decision instant, when the model exempts them — with
+    `follower_distance`, only one at its RSS distance behind the ego), the observed
+    course vx / v, the observed vx, and cut-in (1, with `follower_distance`: in another
+    lane than the ego's, so the ego owes it its RSS distance where it drives into its
+    band, `rtaa.model.reachable` 3' and 7)."""
     other = ca.SX.sym("other", 5)
     ego = ca.SX.sym("ego", 5)
     params = ca.SX.sym("params", _SCALARS)
@@ -142,10 +152,16 @@ def _traffic_row() -> ca.Function:
     capped = (cap - v) / ca.fmax(p.max_acceleration, 1e-12)
     lane_w, lanes = p.lane_width, p.lanes
     own = lane_of(ego[1], lane_w, lanes)
-    exempt = ca.logic_and(p.exempts_followers > 0, lane_of(other[1], lane_w, lanes) == own)
+    same_lane = lane_of(other[1], lane_w, lanes) == own
+    exempt = ca.logic_and(p.exempts_followers > 0, same_lane)
+    # With follower_distance, a follower is exempt only while it has its RSS distance.
+    rear = _rear_distance(v, ca.fmax(ego[3], 0), p)
+    keeps = ca.logic_or(p.follower_distance <= 0, ego[0] - other[0] - p.length >= rear)
+    exempt = ca.logic_and(exempt, keeps)
+    cut_in = ca.logic_and(p.follower_distance > 0, ca.logic_not(same_lane))
     # The lane-keeping models' progress share: the observed course (vx / v).
     observed = ca.if_else(v > 0, ca.fmin(vx / ca.fmax(v, 1e-12), 1), 1)
-    row = ca.vertcat(other[0], other[1], v, cap, stop, capped, exempt, observed, vx)
+    row = ca.vertcat(other[0], other[1], v, cap, stop, capped, exempt, observed, vx, cut_in)
     return ca.Function("traffic_row", [other, ego, params], [ca.cse(row)])
 
 
@@ -268,6 +284,12 @@ def _platform_values(x: _PlatformSymbols, outside: ca.SX | None = None
     # response: no acceleration during rho, then its tracking law's stop).
     d_min = rss_distance(ev, speed_low, p.response_time, 0.0, math.inf, p.max_braking, ca)
     spare = ca.if_else(leader, ahead - length - d_min, math.inf)
+    # A cut-in leaves every vehicle behind it in a lane it drives into its RSS distance.
+    speed_high = v + p.max_acceleration * accelerating
+    cut = ca.logic_and(ca.logic_and(traffic[:, _CUT_IN], counts), behind >= 0)
+    rear = ca.if_else(cut, behind - length - _rear_distance(speed_high, ca.fmax(ev, 0), p),
+                      math.inf)
+    spare = ca.fmin(spare, rear)
     safe = ca.if_else(p.safe_distance > 0, ca.mmin(spare), math.inf)
     return gap, ttc, margin, lane, safe, sure_x
 
@@ -406,6 +428,9 @@ def _relevant(horizon_time: float) -> ca.Function:
     ≥ the limit and its RSS spare ≥ 0 (d_min ≤ ρ·v for the ego's response), and so is
     the TTC of every vehicle it could hide (those lie further ahead): S_p's verdict,
     and the violated value, are those of the relevant vehicles alone (`_SLACK` to spare).
+    A vehicle a cut-in owes its RSS distance (`_CUT_IN`) in those bands is also relevant
+    unless it stays further behind than that distance at its fastest speed behind an ego
+    at a standstill, the largest it can be.
     """
     row = ca.SX.sym("row", _COLUMNS)
     ego = ca.SX.sym("ego", _RANGES)
@@ -426,6 +451,11 @@ def _relevant(horizon_time: float) -> ca.Function:
     within = ca.fmax(p.ttc, p.response_time) * e[_FASTEST] + _SLACK
     ahead = ca.logic_and(furthest > e[_X_LOW] - _SLACK, ox - e[_X_HIGH] - length < within)
     relevant = ca.logic_or(near, ca.logic_and(in_band, ahead))
+    # A vehicle behind a cut-in: its RSS distance is at most the one at its fastest speed
+    # behind an ego at a standstill.
+    room = _rear_distance(ca.fmax(row[_CAP], row[_VX]), 0, p) + _SLACK
+    behind = ca.logic_and(row[_CUT_IN] > 0, e[_X_LOW] - furthest - length < room)
+    relevant = ca.logic_or(relevant, ca.logic_and(in_band, behind))
     return ca.Function("relevant", [row, ego, params], [ca.cse(relevant)])
 
 
@@ -791,6 +821,8 @@ class AdmissibilityKernel:
             safe_distance=float(bounds.safe_distance), response_time=self.config.gains.tau_acc,
             lateral_control_speed=bounds.lateral_control_speed,
             observed_ttc=float(bounds.observed_ttc),
+            follower_distance=float(bounds.follower_distance),
+            traffic_response=self.config.frame_dt,
         )
         rows = [
             RegionRow[float](atom.start, atom.end, atom.lane_low, atom.lane_high, AT, 0.0)

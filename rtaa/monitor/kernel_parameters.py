@@ -66,6 +66,11 @@ class KernelParameters(Generic[T]):
     (`TrafficBounds.lateral_control_speed`), m/s."""
     observed_ttc: T
     """1 when TTC is judged against the observed motion (`TrafficBounds.observed_ttc`)."""
+    follower_distance: T
+    """1 when followers must keep, and cut-ins leave, RSS's rear distance
+    (`TrafficBounds.follower_distance`)."""
+    traffic_response: T
+    """ρ of the traffic as RSS's rear vehicle: one simulation frame, s."""
 
     @classmethod
     def size(cls) -> int:
