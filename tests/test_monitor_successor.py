@@ -12,6 +12,7 @@ from shared import SPECS
 
 from rtaa.model.command import Command
 from rtaa.model.compiled import model_config, shared_model
+from rtaa.model.reachable import TRAFFIC_MODELS
 from rtaa.model.reference import reference_frame, reference_successors
 from rtaa.model.state import MonitorInput, OtherVehicles
 from rtaa.monitor.base import MONITORS, make_monitor
@@ -332,46 +333,48 @@ def test_rejects_a_lane_change_into_a_stopped_car_between_two_successors(traffic
             assert judge.decide(inp, Command(1, 22.0)).accepted
 
 
-@pytest.mark.parametrize(("traffic", "horizon"), [
-    pytest.param("rss", 1, marks=pytest.mark.xfail(strict=True, reason=(
-        "open defect of rss: the follower of a lane the ego cuts into is bounded only over "
-        "the committed period, and exempt from the next decision on; RSS also asks the "
-        "cut-in to leave that follower its safe distance, which rss-cutin checks"))),
-    ("rss", 2), ("rss", 4), ("rss-cutin", 1), ("rss-cutin", 2), ("rss-cutin", 4),
-])
-def test_rejects_a_cut_in_that_leaves_the_new_follower_no_room_to_stop(traffic, horizon):
+WITHOUT_REAR_RULE = dataclasses.replace(TRAFFIC_MODELS["rss"], follower_distance=False)
+"""rss as it was before RSS's rear-vehicle rule (`TrafficBounds.follower_distance`)."""
+
+
+@pytest.mark.parametrize("horizon", [1, 2, 4])
+def test_rejects_a_cut_in_that_leaves_the_new_follower_no_room_to_stop(horizon):
     # bench/monitor_soundness.py --first-seed 1000 found it: the ego in lane 1 at 18 m/s
     # brakes to 0 into lane 0, 16.6 m ahead of a car at 16.6 m/s. The cut-in survives the
     # period it commits to, but the car, ≈ 10 m behind an ego at ≈ 3 m/s, needs ≈ 22 m to
     # stop at highway-env's 6 m/s²: at the next decision it is a follower in the ego's
-    # lane, exempt, and it passes within 1.40 m of the ego (gap limit 1.5 m).
+    # lane, and it passed within 1.40 m of the ego (gap limit 1.5 m). Without the rear
+    # rule the cut-in was accepted at H = 1.
     mission = load_mission(SPECS / "adjacent_early.mission")
     follower = OtherVehicles.from_rows([(100.0 - 16.6, 0.0, 16.57, 16.57, 0.0, 0)])
     inp = situation(mission, 100.0, 1, others=follower, speed=18.17)
-    for judge in (SuccessorSafeMonitor(mission, horizon=horizon, traffic=traffic, jit=False),
-                  NumpyReferenceMonitor(mission, horizon=horizon, traffic=traffic)):
+    for judge in (SuccessorSafeMonitor(mission, horizon=horizon, jit=False),
+                  NumpyReferenceMonitor(mission, horizon=horizon)):
         assert not judge.decide(inp, Command(0, 0.0)).accepted
         assert judge.decide(inp, Command(1, 18.17)).accepted  # staying in lane is fine
+    before = SuccessorSafeMonitor(mission, horizon=horizon, traffic=WITHOUT_REAR_RULE,
+                                  jit=False).decide(inp, Command(0, 0.0))
+    assert before.accepted is (horizon == 1)
 
 
-def test_rss_cutin_withholds_the_exemption_from_a_follower_without_its_distance():
+def test_a_follower_without_its_rss_distance_is_not_exempt():
     # The state after that cut-in (bench/monitor_soundness.py --first-seed 1000, step 13):
-    # the ego at 3.1 m/s in lane 0, a car 10.2 m behind it at 11.8 m/s. rss exempts the
-    # car (a follower in the ego's lane) and accepts going on at 5.1 m/s; the car passed
-    # within 1.40 m. It lacks its RSS distance (≈ 12 m), so rss-cutin bounds it.
+    # the ego at 3.1 m/s in lane 0, a car 10.2 m behind it at 11.8 m/s. Exempt (a
+    # follower in the ego's lane), going on at 5.1 m/s was accepted; the car passed within
+    # 1.40 m. It lacks its RSS distance (≈ 12 m), so rss bounds it.
     mission = load_mission(SPECS / "adjacent_early.mission")
     follower = OtherVehicles.from_rows([(100.0 - 10.2, 0.0, 11.76, 11.76, 0.0, 0)])
     slow = {"speed": 3.11, "target_speed": 3.11}  # just braked: the mission is on time
     inp = dataclasses.replace(situation(mission, 100.0, 0, others=follower), **slow)
-    for traffic, accepted in (("rss", True), ("rss-cutin", False)):
+    for traffic, accepted in ((WITHOUT_REAR_RULE, True), (TRAFFIC_MODELS["rss"], False)):
         for judge in (SuccessorSafeMonitor(mission, horizon=1, traffic=traffic, jit=False),
                       NumpyReferenceMonitor(mission, horizon=1, traffic=traffic)):
             assert judge.decide(inp, Command(0, 5.1)).accepted is accepted
     # A follower that keeps its distance stays exempt: the same car 40 m behind.
     far = OtherVehicles.from_rows([(100.0 - 40.0, 0.0, 11.76, 11.76, 0.0, 0)])
     inp = dataclasses.replace(situation(mission, 100.0, 0, others=far), **slow)
-    assert SuccessorSafeMonitor(mission, horizon=1, traffic="rss-cutin",
-                                jit=False).decide(inp, Command(0, 5.1)).accepted
+    assert SuccessorSafeMonitor(mission, horizon=1, jit=False).decide(
+        inp, Command(0, 5.1)).accepted
 
 
 # --- a predicted success ends the check ----------------------------------------------

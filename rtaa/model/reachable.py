@@ -70,13 +70,19 @@ to the successor-safe check. Its assumptions, each checked against highway-env
    moves toward the ego is the one cutting in, responsible for the gap it
    leaves (RSS's cut-in rule). highway-env's MOBIL only changes lanes when the
    new follower keeps a safe braking margin, which is that rule.
-3. *Followers in the ego's own lane are responsible for their distance* — while
-   the ego brakes no harder than b (RSS lets the front vehicle brake by at most
-   b_max; `ReachableSets.braked_by`). A vehicle behind the ego, in the lane the
-   ego occupies at the decision instant, is then not bounded
+3. *Followers in the ego's own lane are responsible for their distance, while
+   they have it* — and while the ego brakes no harder than b (RSS lets the front
+   vehicle brake by at most b_max; `ReachableSets.braked_by`). A vehicle behind
+   the ego, in the lane the ego occupies at the decision instant and at least its
+   RSS safe distance behind it then (`follower_distance`: RSS Definition 1 with the
+   follower as the rear vehicle, responding within one simulation frame as
+   highway-env's IDM does, accelerating by at most a_max meanwhile, then braking
+   at b, behind an ego braking by at most b), is not bounded
    (`responsible_only`); at a frame where the ego decelerates harder than b it
-   is. Followers in any other lane always are: if the ego moves into their
-   lane, it is the one cutting in.
+   is. A follower without that distance may be there because the ego cut in,
+   which one state cannot tell: it is bounded like any other vehicle. Followers
+   in any other lane always are: if the ego moves into their lane, it is the one
+   cutting in (7).
 4. *TTC at the observed motion* (`observed_ttc`): TTC is the closing rate the
    ego commands, judged against each vehicle at its observed velocity; a
    leader's braking within the bounds is what the safe distance answers for.
@@ -89,35 +95,24 @@ to the successor-safe check. Its assumptions, each checked against highway-env
    speed from where it stood at τ = Δ (speeds kept as they were then): a
    prediction, not a bound. The monitor decides again at τ = Δ, with the
    vehicles as they then are.
+7. *A cut-in leaves the new follower its distance* (`follower_distance`, RSS's
+   cut-in rule). At every predicted frame the ego keeps that RSS distance to every
+   vehicle surely behind it whose lane, at the decision instant, is not the ego's
+   and whose band the frame is in or drives toward, taken at its highest speed.
+   A vehicle at the ego's speed needs about 2 m (20 m/s, 15 Hz), far less than
+   IDM's own headway: lane keeping and ordinary lane changes are untouched. Before
+   3's condition and 7, bench/monitor_soundness.py found a false accept on unseen
+   seeds (H = 1: a cut-in in front of a much faster car survives its own period,
+   and the car was then an exempt follower).
 
-**`TRAFFIC_MODELS["rss-cutin"]`** adds RSS's rear-vehicle rule both ways
-(`follower_distance`), where 3 trusted a follower by its lane alone:
-
-3'. *A follower answers for its distance only while it has it.* A follower in the
-   ego's lane is exempt only if, at the decision instant, it is at least its RSS
-   safe distance behind the ego (`rtaa.model.rss`, the follower as the rear
-   vehicle: it responds within one simulation frame, as highway-env's IDM does,
-   accelerating by at most a_max meanwhile, then brakes at b, behind an ego braking
-   by at most b). One without it may be there because the ego cut in, which the
-   monitor cannot tell from one state: it is bounded like any other vehicle.
-7. *A cut-in leaves the new follower its distance.* At every predicted frame the
-   ego keeps that RSS distance to every vehicle surely behind it whose lane, at the
-   decision instant, is not the ego's and whose band the frame is in or drives
-   toward, taken at its highest speed then.
-
-These fix the false accept bench/monitor_soundness.py found on unseen seeds (H = 1:
-a cut-in in front of a much faster car survives its own period, and the car was
-then an exempt follower). A vehicle at the ego's speed needs about 2 m (20 m/s,
-15 Hz), far less than IDM's own headway, so lane keeping and ordinary lane changes
-are judged as under "rss".
-
-Under 1–5, "accepted" implies: over the period the ego commits to, the ego
+Under 1–5 and 7, "accepted" implies: over the period the ego commits to, the ego
 causes no collision and keeps the gap and road margin at every frame against
 every behaviour of traffic within the bounds — collisions and gaps that a
-follower in its lane or a vehicle cutting in causes excepted — and the TTC
-against the traffic's observed motion; and at every frame braking in lane
-avoids every collision the ego would be responsible for, whatever the traffic
-then does within the bounds. Successors 2..H are checked against the
+follower in its lane at its safe distance or a vehicle cutting in causes
+excepted — and the TTC against the traffic's observed motion; at every frame
+braking in lane avoids every collision the ego would be responsible for,
+whatever the traffic then does within the bounds; and every vehicle behind it in
+a lane it enters can still stop behind it by braking at b. Successors 2..H are checked against the
 prediction of 6. Not covered: crashed vehicles and
 reversing (as above), and vehicles outside the bounds (pass other bounds).
 """
@@ -229,17 +224,12 @@ NOMINAL = TrafficBounds(0.0, 0.0, 0.0, 0.0, 0.0)
 TRAFFIC_MODELS: dict[str, TrafficBounds] = {
     "rss": TrafficBounds(
         lateral_speed=0.0, lateral_offset=0.0, bounded_periods=1, responsible_only=True,
-        safe_distance=True, observed_ttc=True,
-    ),
-    "rss-cutin": TrafficBounds(
-        lateral_speed=0.0, lateral_offset=0.0, bounded_periods=1, responsible_only=True,
         safe_distance=True, observed_ttc=True, follower_distance=True,
     ),
     "highway-env": TrafficBounds(),
     "nominal": NOMINAL,
 }
-"""Named traffic models: ``"rss"`` (responsibility-aware, the default), ``"rss-cutin"``
-(rss with RSS's rear-vehicle rule both ways, 3' and 7 of the module docstring),
+"""Named traffic models: ``"rss"`` (responsibility-aware, the default),
 ``"highway-env"`` (every vehicle's worst case over the whole horizon: sound for
 its IDM/MOBIL traffic) and ``"nominal"`` (constant velocity in the lane: not sound)."""
 
