@@ -1,4 +1,4 @@
-"""The successor-safe monitor decides exactly as the kernel before the thin call path did.
+"""The successor-safe monitor decides exactly as the monitor of the reference commit did.
 
 `tests/data/kernel_decisions.json.gz` holds what the monitor at the reference
 commit (`REFERENCE`) decided in real guarded episodes: the three shipped
@@ -51,8 +51,10 @@ pytestmark = pytest.mark.sim  # replays guarded highway-env episodes
 
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 FIXTURE = Path(__file__).resolve().parent / "data" / "kernel_decisions.json.gz"
-REFERENCE = "f79b2aa"
-"""The commit whose monitor recorded the fixture (the one-call kernel, CasADi's call)."""
+REFERENCE = "a97b686"
+"""The commit whose monitor recorded the fixture: rss with RSS's rear-vehicle rule (before
+it, f79b2aa, the one-call kernel through CasADi's call, recorded the same verdicts of
+every `decide`; 98 of the other commands and plans it accepted are now rejected)."""
 
 LAYOUTS = ("adjacent_early", "opposite_late", "staggered_mid")
 SCHEDULES = (None, "checkpoint_persistent", "restricted_partial", "infeasibility_persistent")
