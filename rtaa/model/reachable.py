@@ -388,8 +388,7 @@ def progress_share(speed: npt.ArrayLike, until: npt.ArrayLike, bounds: TrafficBo
 
 def predicted_sets(
     others: OtherVehicles, ego_y: float, times: npt.ArrayLike, road: Any, bounds: TrafficBounds,
-    period: float, *, ego_x: float = math.nan, ego_speed: float = math.nan,
-    length: float = 0.0, frame_dt: float = 0.0,
+    period: float, *, ego_x: float, ego_speed: float, length: float, frame_dt: float,
 ) -> ReachableSets:
     """The traffic model's sets of `others` at `times` (s after the decision): bounded
     for the decision periods of `period` s it commits to, with the followers in the
@@ -404,7 +403,7 @@ def predicted_sets(
     `rtaa.spec.mission.Road`), since the model's room does not import the spec.
     """
     exempt = cut_in = None
-    rear = bounds.rear_response(frame_dt) if bounds.follower_distance else None
+    rear = bounds.rear_response(frame_dt)
     own = lane_index(ego_y, road.lane_width, road.lanes)
     lanes = lane_index(np.asarray(others.y, dtype=float), road.lane_width, road.lanes)
     if bounds.responsible_only:

@@ -592,6 +592,15 @@ def _judged_frames(n_frames: int, tau: ca.DM, slots: int, reads: int | None) -> 
                        [step(frames, tau, lanes, decel, relevant[:reads, :], params)])
 
 
+def _frame_times(speed: ca.MX, frames: ca.MX, dt: float) -> tuple[ca.DM, ca.MX]:
+    """(tau[1×n], the time of each frame after the decision; decel[1×n], the ego's
+    deceleration into each frame) of the predicted `frames` [5×n] from `speed` at t."""
+    n_frames = frames.shape[1]
+    speeds = frames[3, :]
+    decel = (ca.horzcat(speed, speeds[:, : n_frames - 1]) - speeds) / dt
+    return ca.DM(dt * np.arange(1, n_frames + 1)).T, decel
+
+
 def _prediction_period(model: VehicleModel) -> ca.Function:
     """One period of the prediction from the shared model's frame Function:
     (state[5], commands[2×F]) → (the period's last state[5], frames[5×F], lanes[1×F]);
@@ -641,9 +650,7 @@ def _build(model: VehicleModel, horizon: int, slots: int, regions: int, exact_va
     # 2. S_p at every frame (TTC also counts the band of the lane each frame drives
     # to); the vehicles' table and params are shared by the H·F calls.
     traffic = _traffic(others, ego, scalars)
-    tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
-    speeds = frames[3, :]
-    decel = (ca.horzcat(ego[3], speeds[:, : n_frames - 1]) - speeds) / dt
+    tau, decel = _frame_times(ego[3], frames, dt)
     ranges = _ego_ranges(frames, lanes_row, scalars)
     few, count = _relevant_table(traffic, ranges, scalars, n_frames * dt, COMPACT_SLOTS[-1])
     sizes = [size for size in COMPACT_SLOTS if size < slots]
@@ -932,9 +939,7 @@ class AdmissibilityKernel:
         prediction = _prediction_period(shared_model(cfg)).mapaccum("prediction", self.horizon)
         _, frames, lanes_row = prediction(head[:5], commands)
         traffic = _traffic(others[:1, :], head[:5], scalars)
-        tau = ca.DM(dt * np.arange(1, n_frames + 1)).T
-        speeds = frames[3, :]
-        decel = (ca.horzcat(head[3], speeds[:, : n_frames - 1]) - speeds) / dt
+        tau, decel = _frame_times(head[3], frames, dt)
         step = _platform_step(1).map("platform", "serial", n_frames, [4, 5], [])
         values = step(frames, tau, lanes_row, decel, traffic, scalars)
         first = _first_violation(values[4, :], values[5, :], frames_per_step)
